@@ -1,0 +1,1 @@
+"""Flight-controller code.  Sees the vehicle only through :mod:`autopilot.hal`."""

@@ -1,0 +1,240 @@
+"""Flight modes and arming, PX4 semantics: the mode logic behind commands.
+
+Produces the :class:`Setpoint` the controller follows each tick.  Times are
+vehicle (simulated) seconds so that every timeout scales with lockstep.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.control import Setpoint
+from autopilot.hal import PoseSample
+from dotpaint.px4 import IGNORE_POSITION, IGNORE_VELOCITY, IGNORE_YAW, IGNORE_YAW_RATE, Px4Mode
+
+# MAV_RESULT
+ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
+
+OFFBOARD_STREAM_MIN_AGE_S = 0.5  # PX4 wants > 2 Hz before switching
+LANDED_ALT_M = 0.3
+IN_AIR_ALT_M = 0.15
+LAND_STILL_TIME_S = 0.5
+
+
+class LandedState(enum.IntEnum):
+    """MAV_LANDED_STATE."""
+
+    ON_GROUND = 1
+    IN_AIR = 2
+    TAKEOFF = 3
+    LANDING = 4
+
+
+@dataclass
+class OffboardTarget:
+    time_s: float
+    type_mask: int
+    position_ned_m: np.ndarray
+    velocity_ned_mps: np.ndarray
+    yaw_rad: float
+    yaw_rate_radps: float
+
+
+class Commander:
+    def __init__(self, params: dict[str, float], status_text=lambda severity, text: None):
+        self.params = params
+        self.status_text = status_text
+        self.armed = False
+        self.mode = Px4Mode.LOITER
+        self.landed = LandedState.ON_GROUND
+        self.home_ned = np.zeros(3)
+        self.home_yaw_rad = 0.0
+        self.hold_ned = np.zeros(3)
+        self.hold_yaw_rad = 0.0
+        self.offboard: OffboardTarget | None = None
+        self._rtl_phase = ""
+        self._still_since_s: float | None = None
+        self._landed_since_s: float | None = None
+        self._pose: PoseSample | None = None
+
+    # -- commands ----------------------------------------------------------
+    def arm(self, now_s: float, arm: bool, force: bool, battery_fraction: float) -> int:
+        if arm:
+            if self.armed:
+                return ACCEPTED
+            if self.landed != LandedState.ON_GROUND and not force:
+                self.status_text(4, "Arming denied: not landed")
+                return DENIED
+            if battery_fraction < self.params["BAT_LOW_THR"] and not force:
+                self.status_text(4, "Arming denied: battery low")
+                return DENIED
+            if self._pose is None or not self._pose.valid:
+                self.status_text(4, "Arming denied: no valid position")
+                return DENIED
+            self.armed = True
+            self.home_ned = self._pose.position_ned_m.copy()
+            self.home_yaw_rad = self._yaw(self._pose)
+            self._capture_hold()
+            self._landed_since_s = now_s
+            self.status_text(6, "Armed")
+            return ACCEPTED
+        if self.landed != LandedState.ON_GROUND and not force:
+            self.status_text(4, "Disarming denied: not landed")
+            return DENIED
+        self.disarm()
+        return ACCEPTED
+
+    def disarm(self) -> None:
+        if self.armed:
+            self.status_text(6, "Disarmed")
+        self.armed = False
+        self._landed_since_s = None
+
+    def set_mode(self, now_s: float, mode: Px4Mode) -> int:
+        if mode == self.mode:
+            return ACCEPTED
+        if mode == Px4Mode.OFFBOARD and not self._offboard_fresh(now_s, OFFBOARD_STREAM_MIN_AGE_S):
+            self.status_text(4, "Switching to Offboard denied: no setpoint stream")
+            return DENIED
+        if mode == Px4Mode.TAKEOFF:
+            return self.takeoff(now_s)
+        if mode in (Px4Mode.MANUAL, Px4Mode.ALTCTL, Px4Mode.POSCTL) and self.landed != LandedState.ON_GROUND:
+            self.status_text(4, "No RC: manual modes unavailable in the air")
+            return DENIED
+        if mode == Px4Mode.MISSION:
+            return UNSUPPORTED
+        self._enter(mode)
+        return ACCEPTED
+
+    def takeoff(self, now_s: float) -> int:
+        if not self.armed:
+            self.status_text(4, "Takeoff denied: disarmed")
+            return DENIED
+        if self.landed != LandedState.ON_GROUND:
+            return DENIED
+        self._enter(Px4Mode.TAKEOFF)
+        return ACCEPTED
+
+    def offboard_setpoint(self, now_s: float, frame: int, type_mask: int, pos, vel, yaw: float,
+                          yaw_rate: float) -> None:
+        pos, vel = np.array(pos, float), np.array(vel, float)
+        if frame == 8:  # MAV_FRAME_BODY_NED: body-yaw-aligned, origin at the vehicle
+            c, s = math.cos(self._yaw(self._pose)), math.sin(self._yaw(self._pose))
+            rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            pos, vel = rot @ pos + self._pose.position_ned_m, rot @ vel
+        elif frame != 1:
+            return  # only LOCAL_NED and BODY_NED are accepted, as PX4
+        self.offboard = OffboardTarget(now_s, type_mask, pos, vel, yaw, yaw_rate)
+
+    # -- per tick ----------------------------------------------------------
+    def step(self, now_s: float, pose: PoseSample) -> Setpoint | None:
+        """Mode logic for one control tick; None means no flight control
+        (motors off when disarmed, idling when armed on the ground)."""
+        self._pose = pose
+        self._update_landed(now_s, pose)
+        if not self.armed:
+            return None
+        if self.mode == Px4Mode.OFFBOARD and not self._offboard_fresh(now_s, self.params["COM_OF_LOSS_T"]):
+            self._offboard_lost()
+        if self.landed == LandedState.ON_GROUND and self.mode not in (Px4Mode.TAKEOFF, Px4Mode.OFFBOARD):
+            self._auto_disarm(now_s)
+            return None
+        if self.mode == Px4Mode.TAKEOFF:
+            return self._takeoff_step(pose)
+        if self.mode == Px4Mode.OFFBOARD:
+            return self._offboard_step()
+        if self.mode == Px4Mode.LAND:
+            return self._land_step(pose)
+        if self.mode == Px4Mode.RTL:
+            return self._rtl_step(pose)
+        return Setpoint(position_ned_m=self.hold_ned, yaw_rad=self.hold_yaw_rad)
+
+    # -- internals ---------------------------------------------------------
+    @staticmethod
+    def _yaw(pose: PoseSample | None) -> float:
+        if pose is None:
+            return 0.0
+        r = pose.r_ned_from_frd
+        return math.atan2(r[1, 0], r[0, 0])
+
+    def _capture_hold(self) -> None:
+        if self._pose is not None:
+            self.hold_ned = self._pose.position_ned_m.copy()
+            self.hold_yaw_rad = self._yaw(self._pose)
+
+    def _enter(self, mode: Px4Mode) -> None:
+        self.mode = mode
+        self._capture_hold()
+        self._still_since_s = None
+        if mode == Px4Mode.RTL:
+            self._rtl_phase = "climb"
+            self.hold_ned[2] = min(self.hold_ned[2], self.home_ned[2] - self.params["RTL_RETURN_ALT"])
+        if mode == Px4Mode.TAKEOFF:
+            self.hold_ned[2] = self.home_ned[2] - self.params["MIS_TAKEOFF_ALT"]
+
+    def _offboard_fresh(self, now_s: float, max_age_s: float) -> bool:
+        return self.offboard is not None and now_s - self.offboard.time_s <= max_age_s
+
+    def _offboard_lost(self) -> None:
+        action = int(self.params["COM_OBL_RC_ACT"])
+        mode = {3: Px4Mode.RTL, 4: Px4Mode.LAND}.get(action, Px4Mode.LOITER)
+        self.status_text(4, f"Offboard setpoints lost: switching to {mode.name}")
+        self._enter(mode)
+
+    def _update_landed(self, now_s: float, pose: PoseSample) -> None:
+        alt = self.home_ned[2] - pose.position_ned_m[2]
+        if self.landed == LandedState.ON_GROUND and alt > IN_AIR_ALT_M:
+            self.landed = LandedState.IN_AIR
+            self._landed_since_s = None
+        elif self.landed != LandedState.ON_GROUND and alt < LANDED_ALT_M and abs(pose.velocity_ned_mps[2]) < 0.1 \
+                and self.mode in (Px4Mode.LAND, Px4Mode.RTL):
+            if self._still_since_s is None:
+                self._still_since_s = now_s
+            elif now_s - self._still_since_s > LAND_STILL_TIME_S:
+                self.landed = LandedState.ON_GROUND
+                self._landed_since_s = now_s
+                self.status_text(6, "Landing detected")
+        elif self.landed != LandedState.ON_GROUND:
+            self._still_since_s = None
+
+    def _auto_disarm(self, now_s: float) -> None:
+        if self._landed_since_s is not None and self.mode in (Px4Mode.LAND, Px4Mode.RTL) \
+                and now_s - self._landed_since_s > self.params["COM_DISARM_LAND"]:
+            self.disarm()
+            self.mode = Px4Mode.LOITER
+
+    def _takeoff_step(self, pose: PoseSample) -> Setpoint:
+        if abs(pose.position_ned_m[2] - self.hold_ned[2]) < 0.1:
+            self.mode = Px4Mode.LOITER
+        return Setpoint(position_ned_m=self.hold_ned, yaw_rad=self.hold_yaw_rad)
+
+    def _offboard_step(self) -> Setpoint:
+        t = self.offboard
+        mask = t.type_mask
+        return Setpoint(
+            position_ned_m=None if mask & IGNORE_POSITION == IGNORE_POSITION else t.position_ned_m,
+            velocity_ned_mps=None if mask & IGNORE_VELOCITY == IGNORE_VELOCITY else t.velocity_ned_mps,
+            yaw_rad=None if mask & IGNORE_YAW else t.yaw_rad,
+            yaw_rate_radps=0.0 if mask & IGNORE_YAW_RATE else t.yaw_rate_radps,
+        )
+
+    def _land_step(self, pose: PoseSample) -> Setpoint:
+        alt = self.home_ned[2] - pose.position_ned_m[2]
+        speed = self.params["MPC_LAND_SPEED"] if alt > 0.6 else 0.3
+        # Hold x, y; descend at the landing speed (the z position term is zero).
+        target = np.array([self.hold_ned[0], self.hold_ned[1], pose.position_ned_m[2]])
+        return Setpoint(position_ned_m=target, velocity_ned_mps=np.array([0.0, 0.0, speed]), yaw_rad=self.hold_yaw_rad)
+
+    def _rtl_step(self, pose: PoseSample) -> Setpoint:
+        if self._rtl_phase == "climb" and pose.position_ned_m[2] <= self.hold_ned[2] + 0.15:
+            self._rtl_phase = "return"
+            self.hold_ned[:2] = self.home_ned[:2]
+        if self._rtl_phase == "return" and np.linalg.norm(pose.position_ned_m[:2] - self.home_ned[:2]) < 0.15 \
+                and np.linalg.norm(pose.velocity_ned_mps) < 0.2:
+            self._rtl_phase = "descend"
+        if self._rtl_phase == "descend":
+            return self._land_step(pose)
+        return Setpoint(position_ned_m=self.hold_ned, yaw_rad=self.hold_yaw_rad)

@@ -1,0 +1,242 @@
+"""The virtual autopilot: commander + controller + MAVLink links and routing.
+
+The host (``sim_bridge``) calls :meth:`AutopilotNode.poll` to service the
+links and :meth:`AutopilotNode.tick` once per control period.  Messages for
+other components (e.g. the mission computer, compid 191) are forwarded
+between links as PX4 does with forwarding enabled.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot import telemetry
+from autopilot.commander import ACCEPTED, DENIED, UNSUPPORTED, Commander
+from autopilot.control import MulticopterController
+from autopilot.hal import AirframeParams, VehicleHal
+from autopilot.link import LinkConfig, UdpLink
+from autopilot.params import DEFAULT_PARAMS
+from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID, Px4Mode
+
+IDLE_MOTOR_FRACTION = 0.05
+FORCE_MAGIC = 21196
+
+# Default streams (Hz), as PX4's "onboard" (API) and "normal" (GCS) profiles.
+API_STREAMS_HZ = {"HEARTBEAT": 1, "HIGHRES_IMU": 50, "ATTITUDE_QUATERNION": 50, "ATTITUDE": 20,
+                  "LOCAL_POSITION_NED": 30, "EXTENDED_SYS_STATE": 5, "SYS_STATUS": 1, "BATTERY_STATUS": 1,
+                  "HOME_POSITION": 0.5, "SYSTEM_TIME": 1}
+GCS_STREAMS_HZ = {"HEARTBEAT": 1, "ATTITUDE": 10, "ATTITUDE_QUATERNION": 10, "LOCAL_POSITION_NED": 10,
+                  "EXTENDED_SYS_STATE": 1, "SYS_STATUS": 1, "BATTERY_STATUS": 1, "HOME_POSITION": 0.5,
+                  "SYSTEM_TIME": 1, "HIGHRES_IMU": 5}
+
+STREAM_IDS = {name: getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in API_STREAMS_HZ}
+STREAM_NAMES = {v: k for k, v in STREAM_IDS.items()}
+
+
+@dataclass
+class Stream:
+    interval_us: int
+    next_due_us: int = 0
+
+
+@dataclass
+class LinkState:
+    link: UdpLink
+    default_hz: dict[str, float]
+    streams: dict[str, Stream] = field(default_factory=dict)
+
+    def reset_stream(self, name: str, interval_us: int | None) -> None:
+        """Set a stream's interval; None restores the default, <= 0 stops it."""
+        if interval_us is None:
+            hz = self.default_hz.get(name, 0)
+            interval_us = int(1e6 / hz) if hz > 0 else -1
+        if interval_us <= 0:
+            self.streams.pop(name, None)
+        else:
+            self.streams[name] = Stream(interval_us)
+
+
+class AutopilotNode:
+    def __init__(self, hal: VehicleHal, airframe: AirframeParams, links: list[LinkConfig],
+                 params: dict[str, float] | None = None):
+        self.hal = hal
+        self.params = dict(DEFAULT_PARAMS, **(params or {}))
+        self.links = [LinkState(UdpLink(c), c.streams_hz) for c in links]
+        for state in self.links:
+            for name in state.default_hz:
+                state.reset_stream(name, None)
+        self.commander = Commander(self.params, self.status_text)
+        self.controller = MulticopterController(airframe)
+        self.message_hooks: list[Callable[[UdpLink, mavlink.MAVLink_message], None]] = []
+        self._last_tick_us: int | None = None
+        self._battery_state = mavlink.MAV_BATTERY_CHARGE_STATE_OK
+
+    # -- I/O ---------------------------------------------------------------
+    def poll(self) -> int:
+        """Read every link; handle or forward each message.  Returns the count."""
+        count = 0
+        for state in self.links:
+            for msg in state.link.receive():
+                count += 1
+                self._route(state, msg)
+        return count
+
+    def status_text(self, severity: int, text: str) -> None:
+        for state in self.links:
+            state.link.send(state.link.mav.statustext_encode(severity, text.encode()[:50]))
+
+    def send_all(self, build: Callable[[mavlink.MAVLink], mavlink.MAVLink_message]) -> None:
+        for state in self.links:
+            state.link.send(build(state.link.mav))
+
+    def _route(self, source: LinkState, msg: mavlink.MAVLink_message) -> None:
+        target_sys = getattr(msg, "target_system", 0)
+        target_comp = getattr(msg, "target_component", 0)
+        for_us = target_sys in (0, AUTOPILOT_SYSID) and target_comp in (0, AUTOPILOT_COMPID)
+        if not for_us or target_sys == 0 or target_comp == 0:
+            self._forward(source, msg, target_sys, target_comp)
+        for hook in self.message_hooks:
+            hook(source.link, msg)
+        if for_us:
+            self._handle(source, msg)
+
+    def _forward(self, source: LinkState, msg: mavlink.MAVLink_message, target_sys: int, target_comp: int) -> None:
+        if msg.get_type() == "SETUP_SIGNING":
+            return
+        others = [s for s in self.links if s is not source]
+        known = [s for s in others if any(sys == target_sys and (target_comp == 0 or comp == target_comp)
+                                          for sys, comp in s.link.seen)]
+        for state in (known if target_sys and known else others):
+            state.link.send_bytes(msg.get_msgbuf())
+
+    # -- message handling ----------------------------------------------------
+    def _handle(self, source: LinkState, msg: mavlink.MAVLink_message) -> None:
+        kind = msg.get_type()
+        now_s = self.hal.time_us() * 1e-6
+        if kind == "SET_POSITION_TARGET_LOCAL_NED":
+            self.commander.offboard_setpoint(now_s, msg.coordinate_frame, msg.type_mask, (msg.x, msg.y, msg.z),
+                                             (msg.vx, msg.vy, msg.vz), msg.yaw, msg.yaw_rate)
+        elif kind in ("COMMAND_LONG", "COMMAND_INT"):
+            self._command(source, msg, now_s)
+
+    def _command(self, source: LinkState, msg: mavlink.MAVLink_message, now_s: float) -> None:
+        cmd = msg.command
+        p = [msg.param1, msg.param2, msg.param3, msg.param4]
+        c = self.commander
+        if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            result = c.arm(now_s, p[0] > 0.5, int(p[1]) == FORCE_MAGIC, self.hal.read_battery().remaining_fraction)
+        elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
+            result = c.takeoff(now_s)
+        elif cmd == mavlink.MAV_CMD_NAV_LAND:
+            result = c.set_mode(now_s, Px4Mode.LAND)
+        elif cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            result = c.set_mode(now_s, Px4Mode.RTL)
+        elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
+            mode = Px4Mode.from_main_sub(int(p[1]), int(p[2])) if int(p[0]) & 1 else None
+            result = c.set_mode(now_s, mode) if mode else UNSUPPORTED
+        elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            result = self._set_interval(source, int(p[0]), p[1])
+        elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            result = self._send_requested(source, int(p[0]))
+        elif cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            result = self._send_requested(source, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+        else:
+            result = UNSUPPORTED
+        source.link.send(source.link.mav.command_ack_encode(cmd, result, 0, 0, msg.get_srcSystem(),
+                                                            msg.get_srcComponent()))
+
+    def _set_interval(self, source: LinkState, msg_id: int, interval_us: float) -> int:
+        name = STREAM_NAMES.get(msg_id)
+        if name is None:
+            return DENIED
+        source.reset_stream(name, None if interval_us == 0 else int(interval_us))
+        return ACCEPTED
+
+    def _send_requested(self, source: LinkState, msg_id: int) -> int:
+        mav = source.link.mav
+        if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            source.link.send(telemetry.autopilot_version(mav))
+        elif msg_id in STREAM_NAMES:
+            source.link.send(self.build_message(STREAM_NAMES[msg_id], mav))
+        else:
+            return DENIED
+        return ACCEPTED
+
+    # -- control tick --------------------------------------------------------
+    def tick(self) -> None:
+        """One control period: mode logic, control, motor output, streams."""
+        now_us = self.hal.time_us()
+        dt_s = 0.0 if self._last_tick_us is None else (now_us - self._last_tick_us) * 1e-6
+        self._last_tick_us = now_us
+        pose = self.hal.read_pose()
+        imu = self.hal.read_imu()
+        self._battery_failsafe()
+        setpoint = self.commander.step(now_us * 1e-6, pose)
+        if setpoint is None:
+            self.controller.reset()
+            motors = np.full(4, IDLE_MOTOR_FRACTION if self.commander.armed else 0.0)
+        else:
+            motors = self.controller.update(dt_s, setpoint, pose, imu.gyro_frd_radps).motors
+        self.hal.write_motors(motors)
+        self._stream(now_us)
+
+    def _battery_failsafe(self) -> None:
+        fraction = self.hal.read_battery().remaining_fraction
+        state = telemetry.charge_state(fraction, self.params)
+        if state == self._battery_state:
+            return
+        self._battery_state = state
+        names = {mavlink.MAV_BATTERY_CHARGE_STATE_LOW: "low", mavlink.MAV_BATTERY_CHARGE_STATE_CRITICAL: "critical",
+                 mavlink.MAV_BATTERY_CHARGE_STATE_EMERGENCY: "emergency", mavlink.MAV_BATTERY_CHARGE_STATE_OK: "ok"}
+        self.status_text(4, f"Battery {names[state]}: {fraction * 100:.0f}% remaining")
+        c = self.commander
+        if not c.armed or c.landed == c.landed.ON_GROUND or int(self.params["COM_LOW_BAT_ACT"]) == 0:
+            return
+        if state == mavlink.MAV_BATTERY_CHARGE_STATE_CRITICAL and c.mode not in (Px4Mode.RTL, Px4Mode.LAND):
+            c.set_mode(self.hal.time_us() * 1e-6, Px4Mode.RTL)
+        elif state == mavlink.MAV_BATTERY_CHARGE_STATE_EMERGENCY and c.mode != Px4Mode.LAND:
+            c.set_mode(self.hal.time_us() * 1e-6, Px4Mode.LAND)
+
+    def _stream(self, now_us: int) -> None:
+        for state in self.links:
+            for name, stream in state.streams.items():
+                if now_us >= stream.next_due_us:
+                    stream.next_due_us = max(stream.next_due_us + stream.interval_us, now_us)
+                    state.link.send(self.build_message(name, state.link.mav))
+
+    def build_message(self, name: str, mav: mavlink.MAVLink) -> mavlink.MAVLink_message:
+        c = self.commander
+        if name == "HEARTBEAT":
+            return telemetry.heartbeat(mav, c)
+        if name == "HIGHRES_IMU":
+            return telemetry.highres_imu(mav, self.hal.read_imu())
+        if name == "ATTITUDE":
+            return telemetry.attitude(mav, self.hal.read_pose(), self.hal.read_imu())
+        if name == "ATTITUDE_QUATERNION":
+            return telemetry.attitude_quaternion(mav, self.hal.read_pose(), self.hal.read_imu())
+        if name == "LOCAL_POSITION_NED":
+            return telemetry.local_position_ned(mav, self.hal.read_pose())
+        if name == "EXTENDED_SYS_STATE":
+            return telemetry.extended_sys_state(mav, c)
+        if name == "SYS_STATUS":
+            return telemetry.sys_status(mav, self.hal.read_battery())
+        if name == "BATTERY_STATUS":
+            return telemetry.battery_status(mav, self.hal.read_battery(), self.params)
+        if name == "HOME_POSITION":
+            return telemetry.home_position(mav, c)
+        if name == "SYSTEM_TIME":
+            return telemetry.system_time(mav, self.hal.time_us())
+        raise KeyError(name)
+
+    def close(self) -> None:
+        for state in self.links:
+            state.link.close()
+
+
+def default_links(ports) -> list[LinkConfig]:
+    """GCS and API links on PX4 SITL's ports (see :class:`dotpaint.px4.LinkPorts`)."""
+    return [LinkConfig("gcs", ports.gcs_local, ports.gcs_remote, streams_hz=dict(GCS_STREAMS_HZ)),
+            LinkConfig("api", ports.api_local, ports.api_remote, streams_hz=dict(API_STREAMS_HZ))]

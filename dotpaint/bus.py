@@ -1,0 +1,161 @@
+"""Zenoh key expressions, payload schemas and the loopback session config.
+
+Key expressions (``NS`` is ``dotpaint/<vehicle>``, vehicle ``v0`` by default):
+
+=================================  ==========  =================================
+key                                kind        payload
+=================================  ==========  =================================
+``NS/mission/dot/<index>``         put         :class:`DotState`
+``NS/mission/estimate``            put         :class:`WallEstimate`
+``NS/mission/status``              put         :class:`MissionStatus`
+``NS/mission/state``               queryable   :class:`MissionSnapshot`
+``NS/sim/paint/<mark>``            put         :class:`PaintMark`
+``NS/sim/paint``                   queryable   list of :class:`PaintMark`
+=================================  ==========  =================================
+
+Payloads are UTF-8 JSON of the dataclasses' fields.  Sessions are peers with
+multicast and gossip scouting off, listening or connecting on explicit
+127.0.0.1 TCP endpoints only.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any, TypeVar
+
+import zenoh
+
+T = TypeVar("T")
+
+
+def namespace(vehicle: str = "v0") -> str:
+    return f"dotpaint/{vehicle}"
+
+
+def dot_key(vehicle: str, index: int) -> str:
+    return f"{namespace(vehicle)}/mission/dot/{index}"
+
+
+def estimate_key(vehicle: str) -> str:
+    return f"{namespace(vehicle)}/mission/estimate"
+
+
+def status_key(vehicle: str) -> str:
+    return f"{namespace(vehicle)}/mission/status"
+
+
+def mission_state_key(vehicle: str) -> str:
+    return f"{namespace(vehicle)}/mission/state"
+
+
+def paint_mark_key(vehicle: str, mark: int) -> str:
+    return f"{namespace(vehicle)}/sim/paint/{mark}"
+
+
+def paint_all_key(vehicle: str) -> str:
+    return f"{namespace(vehicle)}/sim/paint"
+
+
+@dataclass
+class DotState:
+    """One planned dot as the mission computer knows it."""
+
+    index: int
+    kind: str  # "registration" or "drawing"
+    ref_w: list[float]  # desired position in the wall frame R_w (m)
+    target_rho: list[float]  # current planned contact target in R_rho (m)
+    painted: bool = False
+    contact_rho: list[float] | None = None  # localisation at contact, R_rho (m)
+    contact_time_s: float | None = None  # simulated/vehicle time of contact
+    sortie: int = 0
+
+
+@dataclass
+class WallEstimate:
+    """Current estimate of the placement error (delta, gamma)."""
+
+    delta_x_m: float
+    delta_y_m: float
+    gamma_deg: float
+    contacts_used: int
+    time_s: float
+
+
+@dataclass
+class MissionStatus:
+    phase: str  # waiting_drawing, ready, takeoff, painting, returning, complete, failed
+    dots_planned: int
+    dots_painted: int
+    current_dot: int | None
+    time_s: float
+    message: str = ""
+
+
+@dataclass
+class MissionSnapshot:
+    """Everything a late joiner needs."""
+
+    status: MissionStatus
+    estimate: WallEstimate | None
+    dots: list[DotState] = field(default_factory=list)
+
+
+@dataclass
+class PaintMark:
+    """Ground truth: where paint really landed (simulator only)."""
+
+    mark: int
+    pos_w: list[float]
+    time_s: float
+    surface: str
+
+
+def encode(obj: Any) -> str:
+    return json.dumps(asdict(obj))
+
+
+def decode(cls: type[T], text: str | bytes) -> T:
+    data = json.loads(text)
+    return from_dict(cls, data)
+
+
+def from_dict(cls: type[T], data: dict) -> T:
+    if cls is MissionSnapshot:
+        return MissionSnapshot(  # type: ignore[return-value]
+            status=MissionStatus(**data["status"]),
+            estimate=WallEstimate(**data["estimate"]) if data.get("estimate") else None,
+            dots=[DotState(**d) for d in data.get("dots", [])],
+        )
+    names = {f.name for f in fields(cls)}  # type: ignore[arg-type]
+    return cls(**{k: v for k, v in data.items() if k in names})
+
+
+def loopback_config(listen_port: int | None = None, connect_ports: list[int] | None = None) -> zenoh.Config:
+    """A peer config reaching nothing but the given 127.0.0.1 endpoints."""
+    config = zenoh.Config()
+    config.insert_json5("mode", '"peer"')
+    config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("scouting/gossip/enabled", "false")
+    listen = [f"tcp/127.0.0.1:{listen_port}"] if listen_port else []
+    connect = [f"tcp/127.0.0.1:{p}" for p in connect_ports or []]
+    config.insert_json5("listen/endpoints", json.dumps(listen))
+    config.insert_json5("connect/endpoints", json.dumps(connect))
+    return config
+
+
+def query_json(session: zenoh.Session, key: str, timeout_s: float = 2.0) -> list[Any]:
+    """All JSON replies to a get on ``key``."""
+    replies = []
+    for reply in session.get(key, timeout=timeout_s):
+        if reply.ok is not None:
+            replies.append(json.loads(reply.ok.payload.to_string()))
+    return replies
+
+
+MISSION_ZENOH_PORT = 7447
+SIM_ZENOH_PORT = 7448
+
+
+def zenoh_ports(instance: int) -> tuple[int, int]:
+    """(mission, sim) zenoh listen ports of vehicle instance ``instance``."""
+    return MISSION_ZENOH_PORT + 10 * instance, SIM_ZENOH_PORT + 10 * instance

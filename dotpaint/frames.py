@@ -1,0 +1,126 @@
+"""The one owner of frame conventions.  Every conversion goes through here.
+
+Frames (all right-handed):
+
+* ``R_w`` wall frame: x along the wall, y the wall normal pointing *into* the
+  wall, z up.  A flat wall's surface is the plane y = 0.  Paint dots are
+  defined here.  The simulator's world frame is R_w.
+* ``R_rho`` odometry frame: the drone's pose before take-off (x forward =
+  camera axis, y left = painting side, z up).  R_w -> R_rho is the
+  translation ``delta = O_w O_rho`` (expressed in R_w) and the rotation
+  R(gamma) about z:  ``P_w = R(gamma) P_rho + delta``  (paper eq. 1).
+* body frame FLU: x_b camera axis, y_b painting pad, z_b up.  Yaw psi is the
+  counter-clockwise angle of x_b from x_rho about z.
+* MAVLink LOCAL_NED: the autopilot's local frame.  North is x_rho, East is
+  -y_rho, Down is -z_rho (NED is the FRD image of R_rho).  MAVLink yaw is
+  clockwise about Down, so ``yaw_ned = -psi``.
+* body FRD (MAVLink IMU and attitude): forward = x_b, right = -y_b,
+  down = -z_b.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+# Diagonal flip between a z-up frame and its z-down image (FLU <-> FRD,
+# R_rho <-> NED).  It is its own inverse.
+FLIP_YZ = np.diag([1.0, -1.0, -1.0])
+
+
+def rot_z(angle_rad: float) -> np.ndarray:
+    """3x3 rotation by ``angle_rad`` counter-clockwise about z."""
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def wrap_angle_rad(angle_rad: float) -> float:
+    """Angle folded into [-pi, pi)."""
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def rho_to_wall(p_rho: np.ndarray, delta_w: np.ndarray, gamma_rad: float) -> np.ndarray:
+    """P_w = R(gamma) P_rho + delta (points as rows or a single 3-vector)."""
+    return np.asarray(p_rho, float) @ rot_z(gamma_rad).T + np.asarray(delta_w, float)
+
+
+def wall_to_rho(p_w: np.ndarray, delta_w: np.ndarray, gamma_rad: float) -> np.ndarray:
+    """P_rho = R(gamma)^T (P_w - delta)  (paper eqs. 1 and 2)."""
+    return (np.asarray(p_w, float) - np.asarray(delta_w, float)) @ rot_z(gamma_rad)
+
+
+def rho_to_ned(v_rho: np.ndarray) -> np.ndarray:
+    """A position or velocity from R_rho to MAVLink LOCAL_NED."""
+    return np.asarray(v_rho, float) @ FLIP_YZ
+
+
+def ned_to_rho(v_ned: np.ndarray) -> np.ndarray:
+    """A position or velocity from MAVLink LOCAL_NED to R_rho."""
+    return np.asarray(v_ned, float) @ FLIP_YZ
+
+
+def flu_to_frd(v_flu: np.ndarray) -> np.ndarray:
+    """A body vector (accel, gyro, force) from FLU to FRD; also the inverse."""
+    return np.asarray(v_flu, float) @ FLIP_YZ
+
+
+frd_to_flu = flu_to_frd
+
+
+def psi_to_ned_yaw(psi_rad: float) -> float:
+    """Yaw in R_rho (ccw about up) to MAVLink yaw (cw about down)."""
+    return wrap_angle_rad(-psi_rad)
+
+
+ned_yaw_to_psi = psi_to_ned_yaw
+
+
+def rotmat_to_quat_wxyz(r: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a proper rotation matrix."""
+    m = np.asarray(r, float)
+    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    if tr > 0.0:
+        s = math.sqrt(tr + 1.0) * 2.0
+        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2.0
+        q = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
+    elif m[1, 1] > m[2, 2]:
+        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2.0
+        q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
+    else:
+        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2.0
+        q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
+    quat = np.array(q)
+    return quat if quat[0] >= 0.0 else -quat
+
+
+def quat_wxyz_to_rotmat(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a quaternion (w, x, y, z); normalised first."""
+    w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def flu_attitude_to_frd_ned(r_rho_from_flu: np.ndarray) -> np.ndarray:
+    """Body-FLU-to-R_rho rotation -> body-FRD-to-NED rotation (MAVLink attitude)."""
+    return FLIP_YZ @ np.asarray(r_rho_from_flu, float) @ FLIP_YZ
+
+
+frd_ned_attitude_to_flu = flu_attitude_to_frd_ned
+
+
+def yaw_of_rotmat(r: np.ndarray) -> float:
+    """Heading of a rotation matrix: angle of its x axis about the frame's z."""
+    return math.atan2(r[1, 0], r[0, 0])
+
+
+def euler_zyx_of_rotmat(r: np.ndarray) -> tuple[float, float, float]:
+    """(roll, pitch, yaw) in radians, aerospace ZYX order."""
+    pitch = -math.asin(max(-1.0, min(1.0, r[2, 0])))
+    roll = math.atan2(r[2, 1], r[2, 2])
+    yaw = math.atan2(r[1, 0], r[0, 0])
+    return roll, pitch, yaw

@@ -1,0 +1,76 @@
+"""PX4 identities every MAVLink side agrees on: modes, ids, ports.
+
+Values follow PX4 SITL (see shared/notes/px4-compat.md) so that a client
+written against this vehicle flies a real PX4 unchanged.
+"""
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+AUTOPILOT_SYSID = 1
+AUTOPILOT_COMPID = 1
+MISSION_COMPUTER_COMPID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
+GCS_SYSID = 255
+GCS_COMPID = 190  # MAV_COMP_ID_MISSIONPLANNER
+
+# PX4 SITL port plan, instance 0.  Instance i adds i to each.
+GCS_LOCAL_PORT = 18570
+GCS_REMOTE_PORT = 14550
+API_LOCAL_PORT = 14580
+API_REMOTE_PORT = 14540
+
+
+@dataclass(frozen=True)
+class LinkPorts:
+    """Where one vehicle instance listens and sends, per link."""
+
+    gcs_local: int
+    gcs_remote: int
+    api_local: int
+    api_remote: int
+
+    @classmethod
+    def for_instance(cls, instance: int) -> "LinkPorts":
+        return cls(GCS_LOCAL_PORT + instance, GCS_REMOTE_PORT + instance,
+                   API_LOCAL_PORT + instance, API_REMOTE_PORT + instance)
+
+
+class Px4Mode(enum.Enum):
+    """PX4 flight modes as (main_mode, sub_mode)."""
+
+    MANUAL = (1, 0)
+    ALTCTL = (2, 0)
+    POSCTL = (3, 0)
+    TAKEOFF = (4, 2)
+    LOITER = (4, 3)
+    MISSION = (4, 4)
+    RTL = (4, 5)
+    LAND = (4, 6)
+    OFFBOARD = (6, 0)
+
+    @property
+    def custom_mode(self) -> int:
+        main, sub = self.value
+        return (main << 16) | (sub << 24)
+
+    @classmethod
+    def from_main_sub(cls, main: int, sub: int) -> "Px4Mode | None":
+        """The mode of a DO_SET_MODE request; sub only matters for AUTO (4)."""
+        key = (int(main), int(sub) if int(main) == 4 else 0)
+        return next((mode for mode in cls if mode.value == key), None)
+
+    @classmethod
+    def from_custom_mode(cls, custom_mode: int) -> "Px4Mode | None":
+        return cls.from_main_sub((custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF)
+
+
+# SET_POSITION_TARGET_LOCAL_NED type_mask bits (1 = ignore).
+IGNORE_POSITION = 0b111
+IGNORE_VELOCITY = 0b111 << 3
+IGNORE_ACCEL = 0b111 << 6
+FORCE_SETPOINT = 1 << 9
+IGNORE_YAW = 1 << 10
+IGNORE_YAW_RATE = 1 << 11
+TYPE_MASK_POSITION_YAW = 0x09F8  # what MAVSDK sends for position + yaw
+TYPE_MASK_VELOCITY_YAW = 0x09C7  # velocity + yaw

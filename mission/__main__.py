@@ -1,0 +1,5 @@
+import sys
+
+from mission.main import main
+
+sys.exit(main())

@@ -1,0 +1,137 @@
+"""Wall estimators: from contact points to dot targets and yaw references.
+
+All estimators share one interface (:class:`WallEstimator`) and are chosen by
+name (``--estimator``).
+
+Derivation of the target update (paper eq. 11) from eqs. (1)-(3)
+------------------------------------------------------------------
+Eq. (1) defines P_rho = R(gamma)^T (P_w - delta), i.e. P_w = R(gamma) P_rho +
+delta.  Eq. (3) fits (delta_hat, gamma_hat) so that R(gamma_hat) P^c_rho +
+delta_hat ~= P^ref_w for the contacts made so far.  The target in R_rho of a
+later dot k is therefore the inverse of that map applied to P^ref_k:
+
+    P*_k = R(gamma_hat)^T (P^ref_k - delta_hat)
+
+which is eq. (2) with the new estimate.  The printed eq. (11) has R(gamma_hat)
+without the transpose: that would rotate the wrong way and doubles the error
+(tests/test_estimators.py checks the transposed form against a known
+transform).
+
+Yaw reference (eq. 12): the body heading in R_w is gamma + psi (psi is yaw in
+R_rho, counter-clockwise about z).  The pad (+y_b) faces the wall (+y_w) when
+that heading is 0, hence psi_r = -gamma_hat, with this module's
+counter-clockwise convention.  MAVLink's clockwise NED yaw is then +gamma_hat
+(the sign flip lives in :mod:`dotpaint.frames`).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from dotpaint import frames
+
+
+@dataclass(frozen=True)
+class RigidEstimate:
+    """delta in R_w (x, y, z) and gamma: P_w = R(gamma) P_rho + delta."""
+
+    delta_w: np.ndarray
+    gamma_rad: float
+    contacts_used: int
+
+
+def fit_rigid_2d(contacts_rho: np.ndarray, refs_w: np.ndarray, weights: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    """Weighted least-squares rigid transform in the x-y plane (eqs. 3-10).
+
+    Returns (delta_xy, gamma) minimising sum w_j |R(gamma) c_j + delta - r_j|^2
+    (Sorkine-Hornung & Rabinovich, 2017).
+    """
+    x_pts = np.asarray(contacts_rho, float)[:, :2]
+    y_pts = np.asarray(refs_w, float)[:, :2]
+    w = np.ones(len(x_pts)) if weights is None else np.asarray(weights, float)
+    x_bar = w @ x_pts / w.sum()  # eq. 4
+    y_bar = w @ y_pts / w.sum()  # eq. 5
+    xc = (x_pts - x_bar).T  # eq. 6, 2 x i
+    yc = (y_pts - y_bar).T  # eq. 7
+    s = xc @ np.diag(w) @ yc.T  # eq. 8
+    u, _, vt = np.linalg.svd(s)
+    v = vt.T
+    d = np.diag([1.0, np.linalg.det(v @ u.T)])
+    r = v @ d @ u.T  # eq. 9
+    gamma = math.atan2(r[1, 0], r[0, 0])
+    delta = y_bar - r @ x_bar  # eq. 10
+    return delta, gamma
+
+
+class WallEstimator(Protocol):
+    name: str
+
+    def estimate(self) -> RigidEstimate: ...
+
+    def add_contact(self, ref_w: np.ndarray, contact_rho: np.ndarray) -> RigidEstimate: ...
+
+    def target_rho(self, ref_w: np.ndarray) -> np.ndarray: ...
+
+    def yaw_reference_rad(self) -> float:
+        """psi_r in R_rho (counter-clockwise about z)."""
+        ...
+
+
+class NoEstimator:
+    """Eq. (2) with the operator's nominal placement only."""
+
+    name = "none"
+
+    def __init__(self, initial: RigidEstimate):
+        self._estimate = initial
+        self.contacts = 0
+
+    def estimate(self) -> RigidEstimate:
+        return self._estimate
+
+    def add_contact(self, ref_w: np.ndarray, contact_rho: np.ndarray) -> RigidEstimate:
+        self.contacts += 1
+        return self._estimate
+
+    def target_rho(self, ref_w: np.ndarray) -> np.ndarray:
+        e = self.estimate()
+        return frames.wall_to_rho(ref_w, e.delta_w, e.gamma_rad)
+
+    def yaw_reference_rad(self) -> float:
+        return -self.estimate().gamma_rad
+
+
+class PaperEstimator(NoEstimator):
+    """Eqs. (3)-(12): unit-weight SVD fit after every contact from the 2nd on.
+
+    z is not estimated (2-D problem): delta_z keeps its initial value.
+    """
+
+    name = "paper"
+
+    def __init__(self, initial: RigidEstimate):
+        super().__init__(initial)
+        self._contacts: list[np.ndarray] = []
+        self._refs: list[np.ndarray] = []
+
+    def add_contact(self, ref_w: np.ndarray, contact_rho: np.ndarray) -> RigidEstimate:
+        self._contacts.append(np.asarray(contact_rho, float))
+        self._refs.append(np.asarray(ref_w, float))
+        if len(self._contacts) >= 2:
+            delta_xy, gamma = fit_rigid_2d(np.array(self._contacts), np.array(self._refs))
+            delta = np.array([delta_xy[0], delta_xy[1], self._estimate.delta_w[2]])
+            self._estimate = RigidEstimate(delta, gamma, len(self._contacts))
+        return self._estimate
+
+
+ESTIMATORS = {cls.name: cls for cls in (NoEstimator, PaperEstimator)}
+
+
+def make_estimator(name: str, initial: RigidEstimate) -> WallEstimator:
+    try:
+        return ESTIMATORS[name](initial)
+    except KeyError:
+        raise ValueError(f"unknown estimator '{name}', choose from {sorted(ESTIMATORS)}") from None

@@ -1,0 +1,176 @@
+"""``dotpaint mission``: the mission computer.
+
+Talks to the vehicle only through MAVLink (``--url``, PX4 SITL's API link by
+default) and to the world through zenoh.  Receives the drawing from a
+ground station by the mission protocol, waits for MAV_CMD_MISSION_START,
+paints, returns home.
+
+``--lockstep``: tick on the simulator's frame marks (SYSTEM_TIME) and answer
+each with the frame's setpoint, so that runs are deterministic; otherwise
+tick every 20 ms of wall time, as against a real autopilot.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import select
+import signal
+import sys
+import time
+
+import numpy as np
+import zenoh
+
+from dotpaint import bus, frames
+from dotpaint.px4 import API_REMOTE_PORT, MISSION_COMPUTER_COMPID, TYPE_MASK_POSITION_YAW, TYPE_MASK_VELOCITY_YAW
+from mission.commands import CommandSender
+from mission.drawing_upload import DrawingReceiver
+from mission.estimators import ESTIMATORS, RigidEstimate, make_estimator
+from mission.link import VehicleLink, mavlink
+from mission.painter import PainterConfig, PaintMission, Setpoint
+from mission.plan import build_plan
+from mission.publisher import StatePublisher
+from mission.vehicle_state import VehicleState
+
+TICK_S = 0.02
+HEARTBEAT_S = 1.0
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="dotpaint mission", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--url", default=f"udpin:127.0.0.1:{API_REMOTE_PORT}", help="pymavlink URL of the autopilot link")
+    p.add_argument("--estimator", default="paper", choices=sorted(ESTIMATORS))
+    p.add_argument("--nominal-distance", type=float, default=1.1, help="d: operator told to stand d m from O_w")
+    p.add_argument("--home-height", type=float, default=0.04, help="height of the drone's CoG on the home pad, m")
+    p.add_argument("--standoff", type=float, default=PainterConfig.standoff_m, help="Delta, m")
+    p.add_argument("--approach-speed", type=float, default=PainterConfig.approach_speed_mps, help="m/s")
+    p.add_argument("--lockstep", action="store_true", help="tick on the simulator's frame marks")
+    p.add_argument("--zenoh-port", type=int, default=7447, help="zenoh listen port on 127.0.0.1")
+    p.add_argument("--vehicle", default="v0", help="zenoh namespace")
+    p.add_argument("--exit-when-done", action="store_true", help="exit once the mission completed or failed")
+    args = p.parse_args(argv)
+    if args.standoff <= 0 or args.approach_speed <= 0:
+        p.error("--standoff and --approach-speed must be > 0")
+    return args
+
+
+class MissionComputer:
+    def __init__(self, args: argparse.Namespace, session: zenoh.Session):
+        self.args = args
+        self.link = VehicleLink(args.url)
+        self.vehicle = VehicleState()
+        self.publisher = StatePublisher(session, args.vehicle)
+        self.commands = CommandSender(self.link.send, self.link.mav)
+        initial = RigidEstimate(np.array([0.0, -args.nominal_distance, args.home_height]), 0.0, 0)
+        config = PainterConfig(standoff_m=args.standoff, approach_speed_mps=args.approach_speed)
+        self.mission = PaintMission(config, make_estimator(args.estimator, initial), self.commands,
+                                    self.publisher, self.vehicle)
+        self.receiver = DrawingReceiver(self.link.send, self.link.mav)
+        self.stop = False
+        self._last_heartbeat_wall = 0.0
+        self._last_heartbeat_vehicle = -math.inf
+
+    # -- message handling -----------------------------------------------------
+    def handle(self, msg) -> float | None:
+        """Process one message; returns a lockstep frame time if it is a frame mark."""
+        self.vehicle.update(msg)
+        kind = msg.get_type()
+        if kind == "HIGHRES_IMU":
+            self.mission.imu(msg.time_usec * 1e-6, msg.yacc)
+        elif kind == "COMMAND_ACK":
+            self.commands.handle(msg)
+        elif kind == "SYSTEM_TIME" and msg.get_srcComponent() == 1:
+            return msg.time_boot_ms * 1e-3
+        elif kind.startswith("MISSION_") and getattr(msg, "target_component", None) == MISSION_COMPUTER_COMPID:
+            self.receiver.handle(msg)
+            if self.receiver.dots is not None and not self.mission.running and not self.receiver.locked:
+                self.mission.load(build_plan(self.receiver.dots))
+        elif kind == "COMMAND_LONG" and msg.target_component == MISSION_COMPUTER_COMPID:
+            self._command(msg)
+        return None
+
+    def _command(self, msg) -> None:
+        if msg.command == mavlink.MAV_CMD_MISSION_START:
+            started = self.mission.start(self.vehicle.time_s)
+            self.receiver.locked = self.receiver.locked or started
+            result = mavlink.MAV_RESULT_ACCEPTED if started else mavlink.MAV_RESULT_DENIED
+        else:
+            result = mavlink.MAV_RESULT_UNSUPPORTED
+        self.link.send(self.link.mav.command_ack_encode(msg.command, result, 0, 0, msg.get_srcSystem(),
+                                                        msg.get_srcComponent()))
+
+    # -- outputs --------------------------------------------------------------
+    def tick(self, now_s: float) -> None:
+        setpoint = self.mission.tick(now_s)
+        self._send_setpoint(now_s, setpoint)
+        for kind, seq in self.mission.events:
+            self.link.send(self.link.mav.mission_item_reached_encode(seq))
+            self.link.send(self.link.mav.mission_current_encode(seq))
+        self.mission.events.clear()
+        if now_s - self._last_heartbeat_vehicle >= HEARTBEAT_S:
+            self._last_heartbeat_vehicle = now_s
+            self._heartbeat()
+
+    def _send_setpoint(self, now_s: float, sp: Setpoint) -> None:
+        yaw = frames.psi_to_ned_yaw(sp.psi_rad)
+        pos = np.zeros(3) if sp.position_rho_m is None else frames.rho_to_ned(sp.position_rho_m)
+        vel = np.zeros(3) if sp.velocity_rho_mps is None else frames.rho_to_ned(sp.velocity_rho_mps)
+        mask = TYPE_MASK_POSITION_YAW if sp.position_rho_m is not None else TYPE_MASK_VELOCITY_YAW
+        self.link.send(self.link.mav.set_position_target_local_ned_encode(
+            int(round(now_s * 1000)), 1, 1, mavlink.MAV_FRAME_LOCAL_NED, mask, *map(float, pos), *map(float, vel),
+            0.0, 0.0, 0.0, yaw, 0.0))
+
+    def _heartbeat(self) -> None:
+        self.link.send(self.link.mav.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID,
+                                                      0, 0, mavlink.MAV_STATE_ACTIVE))
+
+    # -- loops ----------------------------------------------------------------
+    def run(self) -> int:
+        next_tick = time.monotonic()
+        last_frame_s: float | None = None
+        while not self.stop and not (self.args.exit_when_done and self.mission.done):
+            ready, _, _ = select.select([self.link.fileno()], [], [], 0.05)
+            was_running = self.mission.running
+            frame_times = [t for t in map(self.handle, self.link.receive() if ready else []) if t is not None]
+            self.receiver.poll()
+            if not self.mission.running:
+                # Nothing flies yet: no frame is answered, so simulated time stands still.
+                last_frame_s = frame_times[-1] if frame_times else last_frame_s
+                self._idle_heartbeat()
+                continue
+            if self.args.lockstep:
+                if not was_running and not frame_times and last_frame_s is not None:
+                    frame_times = [last_frame_s]  # answer the frame the simulator is waiting on
+                for frame_s in frame_times:
+                    self.tick(frame_s)
+            elif time.monotonic() >= next_tick:
+                next_tick += TICK_S
+                self.tick(self.vehicle.time_s)
+        return 0 if self.mission.phase.name == "COMPLETE" or not self.args.exit_when_done else 1
+
+    def _idle_heartbeat(self) -> None:
+        now = time.monotonic()
+        if now - self._last_heartbeat_wall >= HEARTBEAT_S:
+            self._last_heartbeat_wall = now
+            self._heartbeat()
+            self.mission.publish_status(self.vehicle.time_s)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    with zenoh.open(bus.loopback_config(listen_port=args.zenoh_port)) as session:
+        computer = MissionComputer(args, session)
+
+        def stop(_signum, _frame):
+            computer.stop = True
+        signal.signal(signal.SIGTERM, stop)
+        signal.signal(signal.SIGINT, stop)
+        try:
+            return computer.run()
+        finally:
+            computer.link.close()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

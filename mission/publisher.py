@@ -1,0 +1,37 @@
+"""Dot state, estimate and status on zenoh, plus the late-joiner queryable."""
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+
+import zenoh
+
+from dotpaint import bus
+
+
+class StatePublisher:
+    def __init__(self, session: zenoh.Session, vehicle: str):
+        self.session = session
+        self.vehicle = vehicle
+        self.dots: dict[int, bus.DotState] = {}
+        self.estimate: bus.WallEstimate | None = None
+        self.status = bus.MissionStatus("waiting_drawing", 0, 0, None, 0.0)
+        self._queryable = session.declare_queryable(bus.mission_state_key(vehicle), self._on_query)
+
+    def dot(self, state: bus.DotState) -> None:
+        self.dots[state.index] = state
+        self.session.put(bus.dot_key(self.vehicle, state.index), bus.encode(state))
+
+    def wall_estimate(self, estimate: bus.WallEstimate) -> None:
+        self.estimate = estimate
+        self.session.put(bus.estimate_key(self.vehicle), bus.encode(estimate))
+
+    def mission_status(self, status: bus.MissionStatus) -> None:
+        self.status = status
+        self.session.put(bus.status_key(self.vehicle), bus.encode(status))
+
+    def snapshot(self) -> bus.MissionSnapshot:
+        return bus.MissionSnapshot(self.status, self.estimate, [self.dots[i] for i in sorted(self.dots)])
+
+    def _on_query(self, query: zenoh.Query) -> None:
+        query.reply(bus.mission_state_key(self.vehicle), json.dumps(asdict(self.snapshot())))

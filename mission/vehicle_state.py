@@ -1,0 +1,59 @@
+"""What the mission computer knows of the vehicle, from standard telemetry."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dotpaint import frames
+from dotpaint.px4 import Px4Mode
+
+LANDED_ON_GROUND = 1
+LANDED_IN_AIR = 2
+
+
+@dataclass
+class VehicleState:
+    time_s: float = 0.0  # latest vehicle time seen (time_boot_ms / time_usec)
+    heartbeat_seen: bool = False
+    armed: bool = False
+    mode: Px4Mode | None = None
+    landed_state: int = 0
+    position_rho_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    velocity_rho_mps: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    position_time_s: float = -1.0
+    psi_rad: float = 0.0  # yaw in R_rho
+    battery_fraction: float = 1.0
+
+    def update(self, msg) -> None:
+        kind = msg.get_type()
+        if kind == "HEARTBEAT" and msg.get_srcComponent() == 1:
+            self.heartbeat_seen = True
+            self.armed = bool(msg.base_mode & 128)
+            self.mode = Px4Mode.from_custom_mode(msg.custom_mode)
+        elif kind == "LOCAL_POSITION_NED":
+            self.position_rho_m = frames.ned_to_rho(np.array([msg.x, msg.y, msg.z]))
+            self.velocity_rho_mps = frames.ned_to_rho(np.array([msg.vx, msg.vy, msg.vz]))
+            self.position_time_s = msg.time_boot_ms * 1e-3
+            self.time_s = max(self.time_s, self.position_time_s)
+        elif kind == "ATTITUDE":
+            self.psi_rad = frames.ned_yaw_to_psi(msg.yaw)
+        elif kind == "EXTENDED_SYS_STATE":
+            self.landed_state = msg.landed_state
+        elif kind == "BATTERY_STATUS" and msg.battery_remaining >= 0:
+            self.battery_fraction = msg.battery_remaining / 100.0
+        elif kind == "HIGHRES_IMU":
+            self.time_s = max(self.time_s, msg.time_usec * 1e-6)
+
+    def position_at(self, time_s: float) -> np.ndarray:
+        """Position extrapolated with the velocity from the last fix to ``time_s``."""
+        dt = min(max(time_s - self.position_time_s, 0.0), 0.1)
+        return self.position_rho_m + self.velocity_rho_mps * dt
+
+    def speed_mps(self) -> float:
+        return float(np.linalg.norm(self.velocity_rho_mps))
+
+
+def yaw_error_rad(a: float, b: float) -> float:
+    return abs(frames.wrap_angle_rad(a - b)) if math.isfinite(a) and math.isfinite(b) else math.inf

@@ -1,0 +1,49 @@
+"""A LiPo pack drained by motor electrical power."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.hal import BatterySample
+
+
+@dataclass(frozen=True)
+class BatteryParams:
+    cells: int = 3
+    capacity_mah: float = 1500.0
+    full_cell_v: float = 4.2
+    empty_cell_v: float = 3.5
+    internal_resistance_ohm: float = 0.05
+    hover_power_w: float = 60.0  # electrical power at hover thrust (AR.Drone 2 ~ 60 W)
+    hover_fraction: float = 0.42  # motor command at hover
+
+
+class Battery:
+    def __init__(self, params: BatteryParams):
+        self.params = params
+        self.consumed_mah = 0.0
+        self.current_a = 0.0
+
+    def remaining_fraction(self) -> float:
+        return max(0.0, 1.0 - self.consumed_mah / self.params.capacity_mah)
+
+    def open_circuit_v(self) -> float:
+        p = self.params
+        return p.cells * (p.empty_cell_v + (p.full_cell_v - p.empty_cell_v) * self.remaining_fraction())
+
+    def drain(self, motor_fractions: np.ndarray, dt_s: float) -> None:
+        p = self.params
+        # Rotor power grows with thrust^1.5 (momentum theory); thrust ~ command.
+        rel = np.clip(motor_fractions, 0.0, 1.0) / p.hover_fraction
+        power_w = p.hover_power_w / 4.0 * float(np.sum(rel ** 1.5))
+        self.current_a = power_w / max(self.open_circuit_v(), 1.0)
+        self.consumed_mah += self.current_a * dt_s / 3.6
+
+    def swap(self) -> None:
+        self.consumed_mah = 0.0
+
+    def sample(self) -> BatterySample:
+        voltage = self.open_circuit_v() - self.current_a * self.params.internal_resistance_ohm
+        return BatterySample(voltage_v=voltage, current_a=self.current_a, consumed_mah=self.consumed_mah,
+                             remaining_fraction=self.remaining_fraction(), cell_count=self.params.cells)

@@ -1,0 +1,32 @@
+"""Seeded IMU error model (MJCF sensor noise is ignored by MuJoCo 4)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ImuNoise:
+    """Per-sample white noise and turn-on bias (1 sigma), MEMS consumer grade."""
+
+    accel_noise_mps2: float = 0.04
+    accel_bias_mps2: float = 0.03
+    gyro_noise_radps: float = 0.004
+    gyro_bias_radps: float = 0.002
+
+
+class ImuModel:
+    """Adds a fixed turn-on bias and white noise to true specific force and rates."""
+
+    def __init__(self, noise: ImuNoise, rng: np.random.Generator):
+        self.noise = noise
+        self._rng = rng
+        self.accel_bias = rng.normal(0.0, noise.accel_bias_mps2, 3)
+        self.gyro_bias = rng.normal(0.0, noise.gyro_bias_radps, 3)
+
+    def measure(self, accel_true: np.ndarray, gyro_true: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = self._rng.normal(0.0, 1.0, 6)
+        accel = accel_true + self.accel_bias + self.noise.accel_noise_mps2 * n[:3]
+        gyro = gyro_true + self.gyro_bias + self.noise.gyro_noise_radps * n[3:]
+        return accel, gyro

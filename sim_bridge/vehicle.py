@@ -1,0 +1,100 @@
+"""The simulated vehicle: MuJoCo physics behind the autopilot's HAL."""
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from autopilot.hal import BatterySample, ImuSample, PoseSample
+from dotpaint import frames
+from sim_bridge import world
+from sim_bridge.battery import Battery, BatteryParams
+from sim_bridge.paint import Mark, PaintRecorder
+from sim_bridge.sensors import ImuModel, ImuNoise
+
+ROTOR_DRAG_NS_PER_M = 0.12  # linear rotor drag, N per m/s
+
+
+class SimVehicle:
+    """Implements :class:`autopilot.hal.VehicleHal`; owns the simulated clock.
+
+    The ground-truth position source reports the pose in R_rho (the pose at
+    start-up, paper's "GT" case) converted to LOCAL_NED.
+    """
+
+    def __init__(self, placement: world.Placement, seed: int, imu_noise: ImuNoise | None = None,
+                 battery: BatteryParams | None = None):
+        self.placement = placement
+        self.model = mujoco.MjModel.from_xml_string(world.build_mjcf(placement))
+        self.data = mujoco.MjData(self.model)
+        mujoco.mj_forward(self.model, self.data)
+        self.rng = np.random.default_rng(seed)
+        self.imu_model = ImuModel(imu_noise or ImuNoise(), self.rng)
+        self.battery = Battery(battery or BatteryParams())
+        self.paint = PaintRecorder()
+        self._pad = self.model.geom("pad").id
+        self._walls = {self.model.geom("wall").id: "wall"}
+        self._body = self.model.body("drone").id
+        self._accel_adr = self.model.sensor("accel").adr[0]
+        self._gyro_adr = self.model.sensor("gyro").adr[0]
+        self.origin_w = self.data.xpos[self._body].copy()  # O_rho: where R_rho starts
+        self.gamma_rad = placement.gamma_rad
+        self._r_rho_from_w = frames.rot_z(self.gamma_rad).T
+        self._motors = np.zeros(4)
+        self._imu = self._measure_imu(self.data.sensordata)
+
+    # -- clock -------------------------------------------------------------
+    def time_s(self) -> float:
+        return float(self.data.time)
+
+    def time_us(self) -> int:
+        return int(round(self.data.time * 1e6))
+
+    # -- HAL ---------------------------------------------------------------
+    def read_imu(self) -> ImuSample:
+        return self._imu
+
+    def read_pose(self) -> PoseSample:
+        r_w_flu = self.data.xmat[self._body].reshape(3, 3)
+        p_rho = self._r_rho_from_w @ (self.data.xpos[self._body] - self.origin_w)
+        v_rho = self._r_rho_from_w @ self.data.qvel[0:3]
+        r_ned_frd = frames.flu_attitude_to_frd_ned(self._r_rho_from_w @ r_w_flu)
+        return PoseSample(self.time_us(), frames.rho_to_ned(p_rho), frames.rho_to_ned(v_rho), r_ned_frd)
+
+    def read_battery(self) -> BatterySample:
+        return self.battery.sample()
+
+    def write_motors(self, thrust_fraction: np.ndarray) -> None:
+        self._motors = np.clip(np.asarray(thrust_fraction, float), 0.0, 1.0)
+
+    # -- stepping ----------------------------------------------------------
+    def step(self, dt_s: float) -> Mark | None:
+        """Advance physics by ``dt_s``; sample the IMU; record paint."""
+        d = self.data
+        d.ctrl[:] = self._motors
+        d.xfrc_applied[self._body, :3] = -ROTOR_DRAG_NS_PER_M * d.qvel[0:3]
+        nstep = max(1, int(round(dt_s / self.model.opt.timestep)))
+        mark = None
+        sensor_sum = np.zeros_like(d.sensordata)
+        for _ in range(nstep):
+            mujoco.mj_step(self.model, d)
+            sensor_sum += d.sensordata
+            mark = self.paint.observe(d.time, self._pad_contact_w()) or mark
+        self.battery.drain(self._motors, dt_s)
+        self._imu = self._measure_imu(sensor_sum / nstep)
+        return mark
+
+    def _pad_contact_w(self) -> np.ndarray | None:
+        d = self.data
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if (c.geom1 == self._pad and c.geom2 in self._walls) or (c.geom2 == self._pad and c.geom1 in self._walls):
+                return c.pos.copy()
+        return None
+
+    def _measure_imu(self, s: np.ndarray) -> ImuSample:
+        """IMU sample from sensor values averaged over the sample interval."""
+        accel, gyro = self.imu_model.measure(s[self._accel_adr:self._accel_adr + 3], s[self._gyro_adr:self._gyro_adr + 3])
+        return ImuSample(self.time_us(), frames.flu_to_frd(accel), frames.flu_to_frd(gyro))
+
+    def true_position_w(self) -> np.ndarray:
+        return self.data.xpos[self._body].copy()

@@ -1,0 +1,113 @@
+"""The MuJoCo world as MJCF: floor, wall, home pad and an AR.Drone-class quad.
+
+The world frame is the wall frame R_w (x along the wall, y into the wall,
+z up); a flat wall's surface is y = 0.  The drone starts on the home pad at
+the operator's placement (delta, gamma).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from autopilot.hal import AirframeParams
+
+# AR.Drone 2.0 (indoor hull) class airframe.
+DRONE_MASS_KG = 0.45
+ARM_LENGTH_M = 0.09  # per axis: motors at (+-a, +-a)
+MAX_THRUST_PER_MOTOR_N = 2.6
+YAW_TORQUE_PER_THRUST_M = 0.016
+INERTIA_KGM2 = (2.4e-3, 2.4e-3, 4.5e-3)
+MOTOR_TIME_CONSTANT_S = 0.02
+HULL_HALF_HEIGHT_M = 0.03
+HOME_PAD_THICKNESS_M = 0.01
+PAD_OFFSET_Y_M = 0.28  # painting pad centre on +y_b
+PAD_RADIUS_M = 0.02
+# A paint sponge is soft: a ~30 ms contact gives a ~0.5-1 g spike at 0.3 m/s.
+PAD_SOLREF_TIMECONST_S = 0.03
+WALL_THICKNESS_M = 0.2
+WALL_HEIGHT_M = 3.5
+WALL_HALF_LENGTH_M = 5.0
+PHYSICS_DT_S = 0.001
+
+AIRFRAME = AirframeParams(
+    mass_kg=DRONE_MASS_KG,
+    arm_length_m=ARM_LENGTH_M,
+    max_thrust_per_motor_n=MAX_THRUST_PER_MOTOR_N,
+    yaw_torque_per_thrust_m=YAW_TORQUE_PER_THRUST_M,
+    inertia_kgm2=INERTIA_KGM2,
+)
+
+
+def start_height_m() -> float:
+    """Height of the centre of gravity when resting on the home pad."""
+    return HOME_PAD_THICKNESS_M + HULL_HALF_HEIGHT_M
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where the operator really put the drone: delta in R_w and gamma."""
+
+    delta_x_m: float
+    delta_y_m: float
+    gamma_rad: float
+
+
+def _motor_sites_flu() -> list[tuple[float, float, float]]:
+    """PX4 quad-X motors 1-4 in body FLU with their yaw-torque sign (FLU z up).
+
+    FRD positions (fwd, right): 1 (+a,+a), 2 (-a,-a), 3 (+a,-a), 4 (-a,+a);
+    FLU flips y.  Motors 1 and 2 turn counter-clockwise seen from above, so
+    their reaction torque on the body is clockwise: negative about FLU z.
+    """
+    a = ARM_LENGTH_M
+    return [(a, -a, -1.0), (-a, a, -1.0), (a, a, 1.0), (-a, -a, 1.0)]
+
+
+def build_mjcf(placement: Placement) -> str:
+    px, py = placement.delta_x_m, placement.delta_y_m
+    half = placement.gamma_rad / 2.0
+    quat = f"{math.cos(half):.9f} 0 0 {math.sin(half):.9f}"
+    z0 = start_height_m()
+    motors = "\n".join(
+        f'      <site name="motor{i + 1}" pos="{x} {y} 0.0" size="0.005"/>\n'
+        f'      <geom type="cylinder" pos="{x} {y} 0.01" size="0.07 0.003" contype="0" conaffinity="0" '
+        f'rgba="0.2 0.2 0.2 0.4" mass="0"/>'
+        for i, (x, y, _) in enumerate(_motor_sites_flu()))
+    actuators = "\n".join(
+        f'    <general name="m{i + 1}" site="motor{i + 1}" gear="0 0 1 0 0 {s * YAW_TORQUE_PER_THRUST_M}" '
+        f'dyntype="filterexact" dynprm="{MOTOR_TIME_CONSTANT_S}" gainprm="{MAX_THRUST_PER_MOTOR_N}" '
+        f'ctrlrange="0 1" ctrllimited="true"/>'
+        for i, (_, _, s) in enumerate(_motor_sites_flu()))
+    return f"""
+<mujoco model="dotpaint">
+  <option timestep="{PHYSICS_DT_S}" integrator="implicitfast"/>
+  <default>
+    <geom solref="0.01 1" friction="0.6 0.005 0.0001"/>
+  </default>
+  <worldbody>
+    <geom name="floor" type="plane" size="10 10 0.1" rgba="0.6 0.6 0.6 1"/>
+    <geom name="wall" type="box" pos="0 {WALL_THICKNESS_M / 2} {WALL_HEIGHT_M / 2}"
+          size="{WALL_HALF_LENGTH_M} {WALL_THICKNESS_M / 2} {WALL_HEIGHT_M / 2}" rgba="0.9 0.9 0.85 1"/>
+    <geom name="home_pad" type="box" pos="{px} {py} {HOME_PAD_THICKNESS_M / 2}"
+          size="0.25 0.25 {HOME_PAD_THICKNESS_M / 2}" rgba="0.2 0.5 0.2 1"/>
+    <body name="drone" pos="{px} {py} {z0}" quat="{quat}">
+      <freejoint name="drone_free"/>
+      <inertial pos="0 0 0" mass="{DRONE_MASS_KG}" diaginertia="{' '.join(map(str, INERTIA_KGM2))}"/>
+      <geom name="hull" type="box" size="0.12 0.12 {HULL_HALF_HEIGHT_M}" mass="0" rgba="0.9 0.4 0.1 1"/>
+      <geom name="boom" type="capsule" fromto="0 0.12 0 0 {PAD_OFFSET_Y_M - PAD_RADIUS_M} 0" size="0.006"
+            mass="0" contype="0" conaffinity="0"/>
+      <geom name="pad" type="sphere" pos="0 {PAD_OFFSET_Y_M} 0" size="{PAD_RADIUS_M}" mass="0"
+            solref="{PAD_SOLREF_TIMECONST_S} 1" rgba="1 0.9 0 1"/>
+      <site name="imu" pos="0 0 0" size="0.01"/>
+{motors}
+    </body>
+  </worldbody>
+  <actuator>
+{actuators}
+  </actuator>
+  <sensor>
+    <accelerometer name="accel" site="imu"/>
+    <gyro name="gyro" site="imu"/>
+  </sensor>
+</mujoco>
+"""

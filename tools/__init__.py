@@ -1,0 +1,1 @@
+"""Ground-station and research scripts: MAVLink and zenoh clients only."""

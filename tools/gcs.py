@@ -1,0 +1,124 @@
+"""``dotpaint gcs``: a ground-station script.
+
+Uploads a drawing to the mission computer (sysid 1, compid 191, reached
+through the autopilot's GCS link) with the standard mission protocol, starts
+the mission (MAV_CMD_MISSION_START) and follows progress from
+MISSION_ITEM_REACHED.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+os.environ.setdefault("MAVLINK20", "1")
+
+from pymavlink import mavutil, mavwp  # noqa: E402
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+from dotpaint import mission_items  # noqa: E402
+from dotpaint.drawing import DrawingError, default_drawing_path, load_drawing  # noqa: E402
+from dotpaint.px4 import (AUTOPILOT_SYSID, GCS_COMPID, GCS_REMOTE_PORT, GCS_SYSID,  # noqa: E402
+                          MISSION_COMPUTER_COMPID)
+
+ITEM_TIMEOUT_S = 1.5  # wait for the next request before re-sending
+MAX_RETRIES = 5
+
+
+class GcsError(RuntimeError):
+    pass
+
+
+def connect(url: str, timeout_s: float = 30.0):
+    conn = mavutil.mavlink_connection(url, source_system=GCS_SYSID, source_component=GCS_COMPID, dialect="common")
+    hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=timeout_s)
+    if hb is None:
+        raise GcsError(f"no vehicle heartbeat on {url} within {timeout_s:.0f} s")
+    return conn
+
+
+def upload_drawing(conn, dots, target_component: int = MISSION_COMPUTER_COMPID) -> None:
+    """Mission-protocol upload of ``dots``; raises GcsError on refusal or silence."""
+    loader = mavwp.MAVWPLoader(target_system=AUTOPILOT_SYSID, target_component=target_component)
+    for seq, dot in enumerate(dots):
+        loader.add(mission_items.encode_item(conn.mav, AUTOPILOT_SYSID, target_component, seq, dot))
+    retries = 0
+    conn.mav.mission_count_send(AUTOPILOT_SYSID, target_component, loader.count(), mavlink.MAV_MISSION_TYPE_MISSION)
+    while True:
+        msg = conn.recv_match(type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], blocking=True,
+                              timeout=ITEM_TIMEOUT_S)
+        if msg is None:
+            retries += 1
+            if retries > MAX_RETRIES:
+                raise GcsError("upload timed out: no MISSION_REQUEST_INT from the mission computer")
+            conn.mav.mission_count_send(AUTOPILOT_SYSID, target_component, loader.count(),
+                                        mavlink.MAV_MISSION_TYPE_MISSION)
+            continue
+        if msg.get_srcComponent() != target_component:
+            continue
+        if msg.get_type() == "MISSION_ACK":
+            if msg.type != mavlink.MAV_MISSION_ACCEPTED:
+                raise GcsError(f"upload refused: MISSION_ACK {mavlink.enums['MAV_MISSION_RESULT'][msg.type].name}")
+            return
+        retries = 0
+        if msg.seq >= loader.count():
+            raise GcsError(f"mission computer asked for item {msg.seq} of {loader.count()}")
+        conn.mav.send(loader.wp(msg.seq))
+
+
+def start_mission(conn, target_component: int = MISSION_COMPUTER_COMPID, timeout_s: float = 5.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        conn.mav.command_long_send(AUTOPILOT_SYSID, target_component, mavlink.MAV_CMD_MISSION_START, 0,
+                                   0, 0, 0, 0, 0, 0, 0)
+        ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.5)
+        if ack is not None and ack.command == mavlink.MAV_CMD_MISSION_START and ack.get_srcComponent() == target_component:
+            if ack.result != mavlink.MAV_RESULT_ACCEPTED:
+                raise GcsError(f"mission start refused: {mavlink.enums['MAV_RESULT'][ack.result].name}")
+            return
+    raise GcsError("no COMMAND_ACK for MAV_CMD_MISSION_START")
+
+
+def follow(conn, count: int) -> None:
+    reached = set()
+    while len(reached) < count:
+        msg = conn.recv_match(type=["MISSION_ITEM_REACHED", "STATUSTEXT"], blocking=True, timeout=60)
+        if msg is None:
+            raise GcsError("no progress for 60 s")
+        if msg.get_type() == "STATUSTEXT":
+            print(f"vehicle: {msg.text}")
+        elif msg.get_srcComponent() == MISSION_COMPUTER_COMPID:
+            reached.add(msg.seq)
+            print(f"dot {msg.seq} painted ({len(reached)}/{count})", flush=True)
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="dotpaint gcs", description=__doc__)
+    p.add_argument("--url", default=f"udpin:127.0.0.1:{GCS_REMOTE_PORT}", help="pymavlink URL of the vehicle's GCS link")
+    p.add_argument("--drawing", default=str(default_drawing_path()), help="drawing CSV (x_m,z_m)")
+    p.add_argument("--no-start", action="store_true", help="upload only")
+    p.add_argument("--follow", action="store_true", help="print progress until every dot is painted")
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        dots = load_drawing(args.drawing)
+        conn = connect(args.url)
+        upload_drawing(conn, dots)
+        print(f"uploaded {len(dots)} dots from {args.drawing}", flush=True)
+        if not args.no_start:
+            start_mission(conn)
+            print("mission started", flush=True)
+        if args.follow:
+            follow(conn, len(dots))
+    except (DrawingError, GcsError) as exc:
+        print(f"dotpaint gcs: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

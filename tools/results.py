@@ -1,0 +1,127 @@
+"""Scoring a run: paint marks matched to planned dots, dots.csv, report.json, drawing.png.
+
+A dot's ``ref`` is its desired position on the wall (R_w), ``hit`` the
+ground-truth paint mark the simulator recorded for the touch that the
+mission computer detected.  A mark is matched to a dot when it began within
+``MATCH_WINDOW_S`` before the dot's contact detection; a mark matched to no
+dot is a stray (painted where no dot was planned, or twice).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from dotpaint import bus
+
+MATCH_BEFORE_S = 0.3
+MATCH_AFTER_S = 0.1
+CSV_HEADER = ["index", "kind", "ref_x_m", "ref_y_m", "ref_z_m", "hit_x_m", "hit_y_m", "hit_z_m", "painted"]
+
+
+@dataclass
+class ScoredDot:
+    index: int
+    kind: str
+    ref_w: np.ndarray
+    hit_w: np.ndarray | None
+
+
+@dataclass
+class Score:
+    dots: list[ScoredDot]
+    stray_marks: list[bus.PaintMark]
+
+    @property
+    def painted(self) -> int:
+        return sum(d.hit_w is not None for d in self.dots)
+
+    @property
+    def exactly_once(self) -> bool:
+        return self.painted == len(self.dots) and not self.stray_marks
+
+    def rmse_cm(self) -> float:
+        errors = [np.linalg.norm(d.hit_w - d.ref_w) for d in self.dots if d.kind == "drawing" and d.hit_w is not None]
+        return float(100.0 * math.sqrt(np.mean(np.square(errors)))) if errors else math.nan
+
+
+def match_marks(dots: list[bus.DotState], marks: list[bus.PaintMark]) -> Score:
+    free = sorted(marks, key=lambda m: m.time_s)
+    scored = []
+    for dot in sorted(dots, key=lambda d: d.index):
+        hit = None
+        if dot.painted and dot.contact_time_s is not None:
+            candidates = [m for m in free if dot.contact_time_s - MATCH_BEFORE_S <= m.time_s <= dot.contact_time_s + MATCH_AFTER_S]
+            if candidates:
+                mark = min(candidates, key=lambda m: abs(m.time_s - dot.contact_time_s))
+                free.remove(mark)
+                hit = np.array(mark.pos_w)
+        scored.append(ScoredDot(dot.index, dot.kind, np.array(dot.ref_w), hit))
+    return Score(scored, free)
+
+
+def write_dots_csv(path: Path, score: Score) -> None:
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        writer = csv.writer(f)
+        writer.writerow(CSV_HEADER)
+        for d in score.dots:
+            hit = ["", "", ""] if d.hit_w is None else [f"{v:.5f}" for v in d.hit_w]
+            writer.writerow([d.index, d.kind, *(f"{v:.5f}" for v in d.ref_w), *hit, int(d.hit_w is not None)])
+
+
+def rmse_cm_from_csv(path: Path) -> float:
+    """Recompute the report's RMSE from dots.csv alone (used by tests and users)."""
+    errors = []
+    with open(path, newline="", encoding="utf-8") as f:
+        for row in csv.DictReader(f):
+            if row["kind"] == "drawing" and row["painted"] == "1":
+                ref = np.array([float(row[f"ref_{a}_m"]) for a in "xyz"])
+                hit = np.array([float(row[f"hit_{a}_m"]) for a in "xyz"])
+                errors.append(np.linalg.norm(hit - ref))
+    return float(100.0 * math.sqrt(np.mean(np.square(errors)))) if errors else math.nan
+
+
+def write_report(path: Path, score: Score, estimate: bus.WallEstimate | None, meta: dict) -> dict:
+    report = {
+        "rmse_cm": score.rmse_cm(),
+        "dots_planned": len(score.dots),
+        "dots_painted": score.painted,
+        "stray_marks": len(score.stray_marks),
+        "exactly_once": score.exactly_once,
+        "estimate": None if estimate is None else {
+            "delta_x_m": estimate.delta_x_m, "delta_y_m": estimate.delta_y_m, "gamma_deg": estimate.gamma_deg},
+        **meta,
+    }
+    path.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    return report
+
+
+def plot_drawing(path: Path, score: Score, title: str) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 5.4))
+    ref = np.array([d.ref_w for d in score.dots])
+    ax.scatter(ref[:, 0], ref[:, 2], s=30, facecolors="none", edgecolors="tab:blue", label="desired")
+    hits = [(d.ref_w, d.hit_w) for d in score.dots if d.hit_w is not None]
+    if hits:
+        h = np.array([hw for _, hw in hits])
+        ax.scatter(h[:, 0], h[:, 2], s=12, color="goldenrod", label="obtained")
+        for rw, hw in hits:
+            ax.plot([rw[0], hw[0]], [rw[2], hw[2]], color="grey", lw=0.6)
+    if score.stray_marks:
+        s = np.array([m.pos_w for m in score.stray_marks])
+        ax.scatter(s[:, 0], s[:, 2], marker="x", color="red", label="stray marks")
+    ax.set_xlabel("x_w (m)")
+    ax.set_ylabel("z_w (m)")
+    ax.set_aspect("equal")
+    ax.set_title(title)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,151 @@
+"""``dotpaint run``: one whole mission as separate processes on 127.0.0.1.
+
+Starts the simulator (with the autopilot), the mission computer and the
+ground-station upload, follows progress on zenoh, stops everything, and
+writes dots.csv, report.json and drawing.png into ``--out``.  Exit status 0
+only when every planned dot was painted exactly once.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import zenoh
+
+from dotpaint import bus
+from dotpaint.drawing import DrawingError, default_drawing_path, load_drawing
+from dotpaint.px4 import LinkPorts
+from tools import results
+
+STOP_GRACE_S = 5.0
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="dotpaint run", description=__doc__)
+    p.add_argument("--scenario", default="flat", choices=["flat"])
+    p.add_argument("--gamma", type=float, default=10.0, help="true placement angle error, degrees")
+    p.add_argument("--delta-x", type=float, default=0.0, help="true placement offset x in R_w, m")
+    p.add_argument("--delta-y", type=float, default=-1.1, help="true placement offset y in R_w, m")
+    p.add_argument("--estimator", default="paper", choices=["none", "paper"])
+    p.add_argument("--localization", default="gt", choices=["gt"], help="position source (gt: ground truth)")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--drawing", default=str(default_drawing_path()), help="drawing CSV (x_m,z_m)")
+    p.add_argument("--instance", type=int, default=0, help="vehicle instance: shifts every port")
+    p.add_argument("--out", default="runs/latest", help="result folder")
+    p.add_argument("--timeout", type=float, default=3600.0, help="wall-clock limit, s")
+    p.add_argument("--quiet", action="store_true")
+    return p.parse_args(argv)
+
+
+class Progress:
+    """Follows the mission status on zenoh."""
+
+    def __init__(self, quiet: bool):
+        self.quiet = quiet
+        self.status: bus.MissionStatus | None = None
+        self.done = threading.Event()
+        self._last_print = -1
+
+    def on_status(self, sample: zenoh.Sample) -> None:
+        status = bus.decode(bus.MissionStatus, sample.payload.to_string())
+        self.status = status
+        if not self.quiet and (status.dots_painted != self._last_print or status.phase in ("complete", "failed")):
+            self._last_print = status.dots_painted
+            print(f"\r[{status.time_s:7.1f} s sim] {status.phase:<10} {status.dots_painted:4d}/{status.dots_planned} dots",
+                  end="" if status.phase not in ("complete", "failed") else "\n", flush=True)
+        if status.phase in ("complete", "failed"):
+            self.done.set()
+
+
+def spawn(args_list: list[str], log: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", *args_list], stdout=open(log, "w"), stderr=subprocess.STDOUT)
+
+
+def stop_all(procs: list[subprocess.Popen]) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + STOP_GRACE_S
+    for p in procs:
+        try:
+            p.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        load_drawing(args.drawing)  # fail before starting anything
+    except DrawingError as exc:
+        print(f"dotpaint run: error: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    ports = LinkPorts.for_instance(args.instance)
+    mission_zport, sim_zport = bus.zenoh_ports(args.instance)
+    vehicle = f"v{args.instance}"
+    procs = [
+        spawn(["sim_bridge", "--lockstep", "--scenario", args.scenario, "--gamma", str(args.gamma),
+               "--delta-x", str(args.delta_x), "--delta-y", str(args.delta_y), "--seed", str(args.seed),
+               "--instance", str(args.instance), "--zenoh-port", str(sim_zport), "--vehicle", vehicle],
+              out / "sim.log"),
+        spawn(["mission", "--lockstep", "--estimator", args.estimator, "--url", f"udpin:127.0.0.1:{ports.api_remote}",
+               "--zenoh-port", str(mission_zport),
+               "--vehicle", vehicle], out / "mission.log"),
+    ]
+    progress = Progress(args.quiet)
+    session = zenoh.open(bus.loopback_config(connect_ports=[mission_zport, sim_zport]))
+    try:
+        session.declare_subscriber(bus.status_key(vehicle), progress.on_status)
+        gcs = spawn(["tools.gcs", "--url", f"udpin:127.0.0.1:{ports.gcs_remote}", "--drawing", args.drawing],
+                    out / "gcs.log")
+        procs.append(gcs)
+        if gcs.wait(timeout=120) != 0:
+            print(f"dotpaint run: ground station failed, see {out / 'gcs.log'}", file=sys.stderr)
+            return 3
+        wall_start = time.monotonic()
+        while not progress.done.wait(1.0):
+            dead = [p for p in procs[:2] if p.poll() is not None]
+            if dead or time.monotonic() - wall_start > args.timeout:
+                print(f"\ndotpaint run: {'a process died' if dead else 'timeout'}, see logs in {out}", file=sys.stderr)
+                break
+        wall_time_s = time.monotonic() - wall_start
+        snapshot = [bus.from_dict(bus.MissionSnapshot, r) for r in bus.query_json(session, bus.mission_state_key(vehicle))]
+        paint = bus.query_json(session, bus.paint_all_key(vehicle))
+    finally:
+        stop_all(procs)
+        session.close()
+    if not snapshot or not paint:
+        print("dotpaint run: could not collect mission state or paint marks", file=sys.stderr)
+        return 4
+    state = snapshot[0]
+    marks = [bus.from_dict(bus.PaintMark, m) for m in paint[0]]
+    score = results.match_marks(state.dots, marks)
+    sim_time_s = state.status.time_s
+    results.write_dots_csv(out / "dots.csv", score)
+    report = results.write_report(out / "report.json", score, state.estimate, {
+        "sim_time_s": sim_time_s, "wall_time_s": wall_time_s,
+        "real_time_factor": sim_time_s / wall_time_s if wall_time_s > 0 else math.nan,
+        "scenario": args.scenario, "gamma_deg": args.gamma, "seed": args.seed, "estimator": args.estimator,
+        "localization": args.localization, "phase": state.status.phase, "message": state.status.message,
+    })
+    results.plot_drawing(out / "drawing.png", score,
+                         f"{args.scenario}, gamma={args.gamma:+g} deg, {args.estimator}+{args.localization}: "
+                         f"RMSE {report['rmse_cm']:.2f} cm")
+    if not args.quiet:
+        print(json.dumps({k: report[k] for k in ("rmse_cm", "dots_planned", "dots_painted", "stray_marks",
+                                                  "sim_time_s", "wall_time_s", "real_time_factor")}))
+    return 0 if score.exactly_once and state.status.phase == "complete" else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
