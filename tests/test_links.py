@@ -1,0 +1,96 @@
+"""The autopilot and the mission computer as MAVLink peers on real UDP sockets."""
+import os
+import time
+
+import pytest
+import zenoh
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+from conftest import FIXTURES  # noqa: E402
+from dotpaint import bus, mission_items  # noqa: E402
+from dotpaint.drawing import Dot, load_drawing  # noqa: E402
+from dotpaint.px4 import LinkPorts, Px4Mode  # noqa: E402
+from tools import gcs  # noqa: E402
+
+
+def start_vehicle(processes, instance: int, lockstep: bool = False, speed: float = 1.0):
+    mzp, szp = bus.zenoh_ports(instance)
+    ports = LinkPorts.for_instance(instance)
+    sim_args = ["--lockstep"] if lockstep else ["--speed", str(speed)]
+    processes.start("sim", "sim_bridge", "--instance", str(instance), "--zenoh-port", str(szp), *sim_args)
+    processes.start("mission", "mission", "--url", f"udpin:127.0.0.1:{ports.api_remote}", "--zenoh-port", str(mzp),
+                    "--vehicle", f"v{instance}", *(["--lockstep"] if lockstep else []))
+    return ports, mzp
+
+
+def wait_ack(conn, command, timeout=3.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.2)
+        if ack is not None and ack.command == command:
+            return ack
+    raise AssertionError(f"no COMMAND_ACK for {command}")
+
+
+def test_gcs_uploads_through_forwarding_and_late_joiner_sees_it(processes):
+    ports, mzp = start_vehicle(processes, instance=11, lockstep=True)
+    conn = gcs.connect(f"udpin:127.0.0.1:{ports.gcs_remote}")
+    gcs.upload_drawing(conn, load_drawing(FIXTURES / "three_dots.csv"))
+    with zenoh.open(bus.loopback_config(connect_ports=[mzp])) as session:
+        time.sleep(0.3)
+        snap = bus.from_dict(bus.MissionSnapshot, bus.query_json(session, bus.mission_state_key("v11"))[0])
+    assert snap.status.phase == "ready"
+    assert [d.kind for d in snap.dots] == ["registration", "drawing", "drawing", "drawing"]
+    assert [d.ref_w[0] for d in snap.dots[1:]] == [0.5, 0.0, -0.5]  # right to left
+
+
+def test_upload_refusals_come_back_as_mission_ack_errors(processes):
+    ports, _ = start_vehicle(processes, instance=12)
+    conn = gcs.connect(f"udpin:127.0.0.1:{ports.gcs_remote}")
+    conn.mav.mission_count_send(1, 191, 1, mavlink.MAV_MISSION_TYPE_MISSION)
+    req = conn.recv_match(type="MISSION_REQUEST_INT", blocking=True, timeout=3)
+    assert req is not None and req.seq == 0
+    item = mission_items.encode_item(conn.mav, 1, 191, 0, Dot(0.0, 1.0))
+    item.frame = mavlink.MAV_FRAME_GLOBAL_INT
+    conn.mav.send(item)
+    ack = conn.recv_match(type="MISSION_ACK", blocking=True, timeout=3)
+    assert ack.type == mavlink.MAV_MISSION_UNSUPPORTED_FRAME
+    conn.mav.mission_count_send(1, 191, 0, mavlink.MAV_MISSION_TYPE_MISSION)
+    assert conn.recv_match(type="MISSION_ACK", blocking=True, timeout=3).type == mavlink.MAV_MISSION_INVALID
+    with pytest.raises(gcs.GcsError, match="start refused"):
+        gcs.start_mission(conn)  # no drawing yet
+
+
+def test_autopilot_identity_commands_and_takeoff(processes):
+    ports, _ = start_vehicle(processes, instance=13, speed=4.0)
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports.gcs_remote}", source_system=255, source_component=190)
+    hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=10)
+    while hb.get_srcComponent() != 1:
+        hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=10)
+    assert (hb.autopilot, hb.type) == (mavlink.MAV_AUTOPILOT_PX4, mavlink.MAV_TYPE_QUADROTOR)
+    assert hb.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED and not hb.base_mode & 128
+    conn.mav.command_long_send(1, 1, 31999, 0, 0, 0, 0, 0, 0, 0, 0)
+    assert wait_ack(conn, 31999).result == mavlink.MAV_RESULT_UNSUPPORTED
+    main, sub = Px4Mode.OFFBOARD.value
+    conn.mav.command_long_send(1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 129, main, sub, 0, 0, 0, 0)
+    assert wait_ack(conn, mavlink.MAV_CMD_DO_SET_MODE).result == mavlink.MAV_RESULT_DENIED  # no setpoint stream
+    conn.mav.command_long_send(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+    assert wait_ack(conn, mavlink.MAV_CMD_COMPONENT_ARM_DISARM).result == mavlink.MAV_RESULT_ACCEPTED
+    conn.mav.command_long_send(1, 1, mavlink.MAV_CMD_NAV_TAKEOFF, 0, *([float("nan")] * 7))
+    assert wait_ack(conn, mavlink.MAV_CMD_NAV_TAKEOFF).result == mavlink.MAV_RESULT_ACCEPTED
+    deadline = time.monotonic() + 10
+    mode = None
+    while time.monotonic() < deadline and mode != Px4Mode.LOITER:
+        msg = conn.recv_match(type=["HEARTBEAT", "LOCAL_POSITION_NED"], blocking=True, timeout=1)
+        if msg is not None and msg.get_type() == "HEARTBEAT" and msg.get_srcComponent() == 1:
+            mode = Px4Mode.from_custom_mode(msg.custom_mode)
+        elif msg is not None and msg.get_type() == "LOCAL_POSITION_NED":
+            z = msg.z
+    assert mode == Px4Mode.LOITER and z == pytest.approx(-2.0, abs=0.15)  # MIS_TAKEOFF_ALT
+    ext = conn.recv_match(type="EXTENDED_SYS_STATE", blocking=True, timeout=3)
+    assert ext.landed_state == mavlink.MAV_LANDED_STATE_IN_AIR
+    for kind in ("HIGHRES_IMU", "ATTITUDE_QUATERNION", "SYS_STATUS", "BATTERY_STATUS"):
+        assert conn.recv_match(type=kind, blocking=True, timeout=3) is not None, kind

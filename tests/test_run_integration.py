@@ -1,0 +1,77 @@
+"""End to end over loopback UDP and zenoh: sim, mission computer, GCS as processes."""
+import csv
+import json
+import math
+
+import pytest
+
+from conftest import FIXTURES, run_dotpaint
+from tools.results import rmse_cm_from_csv
+
+LEVER_ARM_M = 0.30  # pad centre + radius: the paper's estimate absorbs it into delta_y
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    proc = run_dotpaint("run", "--scenario", "flat", "--gamma", "10", "--localization", "gt", "--estimator", "paper",
+                        "--seed", "1", "--drawing", str(FIXTURES / "short_drawing.csv"), "--instance", "3",
+                        "--out", str(out), "--quiet")
+    return proc, out
+
+
+def test_short_mission_paints_every_dot_exactly_once(short_run):
+    proc, out = short_run
+    assert proc.returncode == 0, proc.stderr
+    rows = list(csv.DictReader(open(out / "dots.csv")))
+    assert len(rows) == 13 and rows[0]["kind"] == "registration"
+    assert all(r["painted"] == "1" for r in rows)
+    report = json.loads((out / "report.json").read_text())
+    assert report["dots_planned"] == report["dots_painted"] == 13
+    assert report["stray_marks"] == 0 and report["phase"] == "complete"
+    assert report["rmse_cm"] == pytest.approx(rmse_cm_from_csv(out / "dots.csv"), abs=1e-3)
+    for key in ("sim_time_s", "wall_time_s", "real_time_factor", "scenario", "seed", "estimator", "localization"):
+        assert key in report
+    assert (out / "drawing.png").stat().st_size > 10_000
+
+
+def test_estimate_converges_to_the_placement(short_run):
+    _, out = short_run
+    est = json.loads((out / "report.json").read_text())["estimate"]
+    assert est["gamma_deg"] == pytest.approx(10.0, abs=0.5)
+    # delta_y: the contact points are the drone's centre, one lever arm before the wall.
+    assert est["delta_y_m"] == pytest.approx(-1.1 + LEVER_ARM_M, abs=0.03)
+    # delta_x is not observable from contacts on a flat wall (see README "Results").
+    assert abs(est["delta_x_m"]) < 0.3
+
+
+def test_lockstep_runs_are_deterministic(tmp_path):
+    outs = []
+    for instance in (4, 5):
+        out = tmp_path / f"r{instance}"
+        proc = run_dotpaint("run", "--gamma", "-10", "--seed", "7", "--drawing", str(FIXTURES / "three_dots.csv"),
+                            "--instance", str(instance), "--out", str(out), "--quiet")
+        assert proc.returncode == 0, proc.stderr
+        outs.append((out / "dots.csv").read_text())
+    assert outs[0] == outs[1]
+
+
+def test_bad_drawing_fails_cleanly_and_writes_nothing(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("x_m,z_m\n0.1,1.0\n0.2,oops\n")
+    out = tmp_path / "never"
+    proc = run_dotpaint("run", "--drawing", str(bad), "--out", str(out), "--instance", "6")
+    assert proc.returncode == 2
+    assert f"{bad}:3: field z_m: 'oops' is not a number" in proc.stderr
+    assert not out.exists()
+
+
+def test_no_estimation_misses_by_more_at_ten_degrees(short_run, tmp_path):
+    _, out_paper = short_run
+    out = tmp_path / "none"
+    proc = run_dotpaint("run", "--gamma", "10", "--estimator", "none", "--seed", "1", "--drawing",
+                        str(FIXTURES / "short_drawing.csv"), "--instance", "7", "--out", str(out), "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    none = json.loads((out / "report.json").read_text())["rmse_cm"]
+    paper = json.loads((out_paper / "report.json").read_text())["rmse_cm"]
+    assert none > paper and math.isfinite(paper)
