@@ -74,6 +74,9 @@ class MulticopterController:
         self._mix = np.linalg.inv(quad_x_allocation(airframe))
         self._inertia = np.array(airframe.inertia_kgm2)
         self._vel_integral = np.zeros(3)
+        self._vel_p, self._vel_i = np.array(self.gains.vel_p), np.array(self.gains.vel_i)
+        self._att_p, self._rate_p = np.array(self.gains.att_p), np.array(self.gains.rate_p)
+        self._pos_p = np.array(self.gains.pos_p)
 
     def reset(self) -> None:
         self._vel_integral[:] = 0.0
@@ -82,7 +85,7 @@ class MulticopterController:
         g = self.gains
         vel = np.zeros(3) if sp.velocity_ned_mps is None else np.array(sp.velocity_ned_mps, float)
         if sp.position_ned_m is not None:
-            vel = vel + np.array(g.pos_p) * (sp.position_ned_m - pose.position_ned_m)
+            vel = vel + self._pos_p * (sp.position_ned_m - pose.position_ned_m)
         xy = math.hypot(vel[0], vel[1])
         if xy > g.max_vel_xy_mps:
             vel[:2] *= g.max_vel_xy_mps / xy
@@ -93,28 +96,38 @@ class MulticopterController:
         g, af = self.gains, self.airframe
         vel_sp = self.velocity_command(sp, pose)
         vel_err = vel_sp - pose.velocity_ned_mps
-        self._vel_integral = np.clip(self._vel_integral + np.array(g.vel_i) * vel_err * dt_s,
+        self._vel_integral = np.clip(self._vel_integral + self._vel_i * vel_err * dt_s,
                                      -g.vel_i_limit_mps2, g.vel_i_limit_mps2)
-        acc_sp = np.array(g.vel_p) * vel_err + self._vel_integral
+        ax, ay, az = (self._vel_p * vel_err + self._vel_integral).tolist()
         max_xy = GRAVITY_MPS2 * math.tan(g.max_tilt_rad)
-        xy = math.hypot(acc_sp[0], acc_sp[1])
+        xy = math.hypot(ax, ay)
         if xy > max_xy:
-            acc_sp[:2] *= max_xy / xy
-        acc_sp[2] = min(acc_sp[2], 0.8 * GRAVITY_MPS2)  # never command free fall
-        force = af.mass_kg * (acc_sp - np.array([0.0, 0.0, GRAVITY_MPS2]))
-        z_des = -force / np.linalg.norm(force)
+            ax, ay = ax * max_xy / xy, ay * max_xy / xy
+        az = min(az, 0.8 * GRAVITY_MPS2)  # never command free fall
+        m = af.mass_kg
+        fx, fy, fz = m * ax, m * ay, m * (az - GRAVITY_MPS2)
+        fn = math.sqrt(fx * fx + fy * fy + fz * fz)
+        zd = (-fx / fn, -fy / fn, -fz / fn)  # desired body z (down) axis
         r = pose.r_ned_from_frd
-        thrust = max(0.0, float(-force @ r[:, 2]))
+        thrust = max(0.0, -(fx * r[0, 2] + fy * r[1, 2] + fz * r[2, 2]))
         yaw = sp.yaw_rad if sp.yaw_rad is not None else math.atan2(r[1, 0], r[0, 0])
-        x_c = np.array([math.cos(yaw), math.sin(yaw), 0.0])
-        y_des = np.cross(z_des, x_c)
-        y_des /= np.linalg.norm(y_des)
-        x_des = np.cross(y_des, z_des)
-        r_des = np.column_stack([x_des, y_des, z_des])
+        xc = (math.cos(yaw), math.sin(yaw), 0.0)
+        yd = _unit(_cross(zd, xc))
+        xd = _cross(yd, zd)
+        r_des = np.array([xd, yd, zd]).T
         att_err = 0.5 * vee(r_des.T @ r - r.T @ r_des)
-        rate_sp = -np.array(g.att_p) * att_err
+        rate_sp = -self._att_p * att_err
         rate_sp[2] += sp.yaw_rate_radps
-        torque = self._inertia * np.array(g.rate_p) * (rate_sp - gyro_frd)
-        thrusts = self._mix @ np.array([thrust, *torque])
+        torque = self._inertia * self._rate_p * (rate_sp - gyro_frd)
+        thrusts = self._mix @ np.array([thrust, torque[0], torque[1], torque[2]])
         motors = np.clip(thrusts / af.max_thrust_per_motor_n, 0.0, 1.0)
-        return ControlOutput(motors=motors, thrust_n=thrust, acc_sp_ned=acc_sp)
+        return ControlOutput(motors=motors, thrust_n=thrust, acc_sp_ned=np.array([ax, ay, az]))
+
+
+def _cross(a: tuple[float, float, float], b: tuple[float, float, float]) -> tuple[float, float, float]:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _unit(v: tuple[float, float, float]) -> tuple[float, float, float]:
+    n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    return (v[0] / n, v[1] / n, v[2] / n)

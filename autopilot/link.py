@@ -35,6 +35,7 @@ class UdpLink:
         self.mav = mavlink.MAVLink(None, srcSystem=AUTOPILOT_SYSID, srcComponent=AUTOPILOT_COMPID)
         self.mav.robust_parsing = True
         self.seen: set[tuple[int, int]] = set()  # (sysid, compid) heard on this link
+        self._outbox: list[bytes] = []
 
     @property
     def name(self) -> str:
@@ -42,6 +43,21 @@ class UdpLink:
 
     def send(self, msg: mavlink.MAVLink_message) -> None:
         self.send_bytes(msg.pack(self.mav))
+
+    def queue(self, msg: mavlink.MAVLink_message) -> None:
+        """Hold a message for :meth:`flush`: one datagram carries many messages.
+
+        MAVLink over UDP is a byte stream cut into datagrams; every parser
+        (pymavlink, MAVSDK, QGC) takes several messages per datagram, and one
+        sendto per frame instead of per message is most of a loopback
+        simulator's I/O cost.
+        """
+        self._outbox.append(msg.pack(self.mav))
+
+    def flush(self) -> None:
+        if self._outbox:
+            data, self._outbox = b"".join(self._outbox), []
+            self.send_bytes(data)
 
     def send_bytes(self, data: bytes) -> None:
         try:

@@ -81,8 +81,11 @@ class AutopilotNode:
         for state in self.links:
             for msg in state.link.receive():
                 count += 1
-                self._route(state, msg)
+                self.dispatch(state, msg)
         return count
+
+    def link_state(self, name: str) -> LinkState:
+        return next(s for s in self.links if s.link.name == name)
 
     def status_text(self, severity: int, text: str) -> None:
         for state in self.links:
@@ -92,7 +95,8 @@ class AutopilotNode:
         for state in self.links:
             state.link.send(build(state.link.mav))
 
-    def _route(self, source: LinkState, msg: mavlink.MAVLink_message) -> None:
+    def dispatch(self, source: LinkState, msg: mavlink.MAVLink_message) -> None:
+        """Handle a message addressed to us and forward what is for others."""
         target_sys = getattr(msg, "target_system", 0)
         target_comp = getattr(msg, "target_component", 0)
         for_us = target_sys in (0, AUTOPILOT_SYSID) and target_comp in (0, AUTOPILOT_COMPID)
@@ -205,7 +209,7 @@ class AutopilotNode:
             for name, stream in state.streams.items():
                 if now_us >= stream.next_due_us:
                     stream.next_due_us = max(stream.next_due_us + stream.interval_us, now_us)
-                    state.link.send(self.build_message(name, state.link.mav))
+                    state.link.queue(self.build_message(name, state.link.mav))
 
     def build_message(self, name: str, mav: mavlink.MAVLink) -> mavlink.MAVLink_message:
         c = self.commander
@@ -230,6 +234,11 @@ class AutopilotNode:
         if name == "SYSTEM_TIME":
             return telemetry.system_time(mav, self.hal.time_us())
         raise KeyError(name)
+
+    def flush(self) -> None:
+        """Send the queued telemetry of every link."""
+        for state in self.links:
+            state.link.flush()
 
     def close(self) -> None:
         for state in self.links:

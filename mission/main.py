@@ -103,7 +103,6 @@ class MissionComputer:
     # -- outputs --------------------------------------------------------------
     def tick(self, now_s: float) -> None:
         setpoint = self.mission.tick(now_s)
-        self._send_setpoint(now_s, setpoint)
         for kind, seq in self.mission.events:
             self.link.send(self.link.mav.mission_item_reached_encode(seq))
             self.link.send(self.link.mav.mission_current_encode(seq))
@@ -111,6 +110,7 @@ class MissionComputer:
         if now_s - self._last_heartbeat_vehicle >= HEARTBEAT_S:
             self._last_heartbeat_vehicle = now_s
             self._heartbeat()
+        self._send_setpoint(now_s, setpoint)  # last: in lockstep it closes the frame
 
     def _send_setpoint(self, now_s: float, sp: Setpoint) -> None:
         yaw = frames.psi_to_ned_yaw(sp.psi_rad)
@@ -131,20 +131,19 @@ class MissionComputer:
         last_frame_s: float | None = None
         while not self.stop and not (self.args.exit_when_done and self.mission.done):
             ready, _, _ = select.select([self.link.fileno()], [], [], 0.05)
-            was_running = self.mission.running
-            frame_times = [t for t in map(self.handle, self.link.receive() if ready else []) if t is not None]
+            for msg in self.link.receive() if ready else []:
+                was_running = self.mission.running
+                frame_s = self.handle(msg)
+                if self.args.lockstep and self.mission.running and not was_running and last_frame_s is not None:
+                    self.tick(last_frame_s)  # answer the frame the simulator is waiting on
+                if frame_s is not None:
+                    last_frame_s = frame_s
+                    if self.args.lockstep and self.mission.running:
+                        self.tick(frame_s)  # in order: this frame's telemetry, nothing later
             self.receiver.poll()
             if not self.mission.running:
-                # Nothing flies yet: no frame is answered, so simulated time stands still.
-                last_frame_s = frame_times[-1] if frame_times else last_frame_s
-                self._idle_heartbeat()
-                continue
-            if self.args.lockstep:
-                if not was_running and not frame_times and last_frame_s is not None:
-                    frame_times = [last_frame_s]  # answer the frame the simulator is waiting on
-                for frame_s in frame_times:
-                    self.tick(frame_s)
-            elif time.monotonic() >= next_tick:
+                self._idle_heartbeat()  # no frame answered: simulated time stands still
+            elif not self.args.lockstep and time.monotonic() >= next_tick:
                 next_tick += TICK_S
                 self.tick(self.vehicle.time_s)
         return 0 if self.mission.phase.name == "COMPLETE" or not self.args.exit_when_done else 1

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
+from collections.abc import Sequence
 
 from autopilot.hal import BatterySample
 
@@ -32,11 +32,11 @@ class Battery:
         p = self.params
         return p.cells * (p.empty_cell_v + (p.full_cell_v - p.empty_cell_v) * self.remaining_fraction())
 
-    def drain(self, motor_fractions: np.ndarray, dt_s: float) -> None:
+    def drain(self, motor_fractions: Sequence[float], dt_s: float) -> None:
         p = self.params
         # Rotor power grows with thrust^1.5 (momentum theory); thrust ~ command.
-        rel = np.clip(motor_fractions, 0.0, 1.0) / p.hover_fraction
-        power_w = p.hover_power_w / 4.0 * float(np.sum(rel ** 1.5))
+        rel = [min(max(float(m), 0.0), 1.0) / p.hover_fraction for m in motor_fractions]
+        power_w = p.hover_power_w / 4.0 * sum(r ** 1.5 for r in rel)
         self.current_a = power_w / max(self.open_circuit_v(), 1.0)
         self.consumed_mah += self.current_a * dt_s / 3.6
 

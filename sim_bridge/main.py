@@ -1,15 +1,21 @@
 """``dotpaint sim``: the MuJoCo vehicle hosting the virtual autopilot.
 
-Clock: ``--lockstep`` advances simulated time one frame (20 ms) at a time
-and, after each frame, waits for the mission computer's setpoint stamped
-with that frame's time (PX4's lockstep idea, moved to the offboard link:
-the frame's end is marked by SYSTEM_TIME, the answer is the
-SET_POSITION_TARGET_LOCAL_NED carrying ``time_boot_ms``).  Without it the
-simulation runs on the wall clock times ``--speed``.
+Clock: ``--lockstep`` advances simulated time in frames of 20 ms in step
+with the mission computer (PX4's lockstep idea, moved to the offboard link).
+The end of frame k is marked by SYSTEM_TIME(time_boot_ms); the mission
+computer answers with its SET_POSITION_TARGET_LOCAL_NED stamped with the
+same time.  The lockstep is pipelined: frame k+1 is simulated while the
+mission computer works on frame k, and frame k+2 starts once the answer to
+frame k has been applied, so both processes run at once and every
+setpoint acts exactly two frames after the telemetry it answers.  API-link
+messages are applied in arrival order, cut right after that answer, so a
+run does not depend on process timing.  Without ``--lockstep`` the
+simulation follows the wall clock times ``--speed``.
 """
 from __future__ import annotations
 
 import argparse
+import collections
 import math
 import select
 import signal
@@ -54,10 +60,12 @@ class SimRunner:
         self.args = args
         self.vehicle = SimVehicle(placement, seed=args.seed)
         self.node = AutopilotNode(self.vehicle, world.AIRFRAME, default_links(LinkPorts.for_instance(args.instance)))
-        self.api = next(s.link for s in self.node.links if s.link.name == "api")
+        self.api_state = self.node.link_state("api")
+        self.api = self.api_state.link
         self.session = session
         self.stop = False
         self._ack_ms = -1
+        self._api_queue: collections.deque = collections.deque()
         self.node.message_hooks.append(self._on_message)
         session.declare_queryable(bus.paint_all_key(args.vehicle), self._on_paint_query)
 
@@ -75,34 +83,54 @@ class SimRunner:
         return bus.PaintMark(mark.mark, [float(v) for v in mark.pos_w], float(mark.time_s), mark.surface)
 
     def frame(self) -> None:
-        self.node.poll()
+        if self.args.lockstep:
+            self._dispatch_link("gcs")  # the API link is applied in wait_for_mission
+        else:
+            self.node.poll()
         for _ in range(FRAME_TICKS):
             self.node.tick()
+            if not self.args.lockstep:
+                self.node.flush()  # interactive clients get telemetry at once
             mark = self.vehicle.step(CONTROL_DT_S)
             if mark is not None:
                 self.session.put(bus.paint_mark_key(self.args.vehicle, mark.mark), bus.encode(self._mark_payload(mark)))
 
-    def wait_for_mission(self) -> None:
-        """Lockstep: block until the mission computer answered this frame."""
-        frame_ms = self.vehicle.time_us() // 1000
+    def _dispatch_link(self, name: str) -> None:
+        state = self.node.link_state(name)
+        for msg in state.link.receive():
+            self.node.dispatch(state, msg)
+
+    def wait_for_mission(self, answer_ms: int) -> None:
+        """Lockstep: apply API messages in order until the answer to ``answer_ms``."""
         sockets = [s.link.sock for s in self.node.links]
-        self.api.send(self.api.mav.system_time_encode(0, frame_ms))
         last_send = time.monotonic()
-        while self._ack_ms < frame_ms and not self.stop:
+        while self._ack_ms < answer_ms and not self.stop:
+            if self._api_queue:
+                self.node.dispatch(self.api_state, self._api_queue.popleft())
+                continue
             ready, _, _ = select.select(sockets, [], [], LOCKSTEP_RESEND_S)
             if ready:
-                self.node.poll()
-            if time.monotonic() - last_send > LOCKSTEP_RESEND_S:
-                self.api.send(self.api.mav.system_time_encode(0, frame_ms))
+                self._dispatch_link("gcs")
+                self._api_queue.extend(self.api.receive())
+            elif time.monotonic() - last_send > LOCKSTEP_RESEND_S:
+                self._mark_frame()  # lost or not yet heard: say it again
                 self.node.send_all(lambda mav: self.node.build_message("HEARTBEAT", mav))
                 last_send = time.monotonic()
 
+    def _mark_frame(self) -> None:
+        """Close the frame: its telemetry and the SYSTEM_TIME mark, in one datagram per link."""
+        self.api.queue(self.api.mav.system_time_encode(0, self.vehicle.time_us() // 1000))
+        self.node.flush()
+
     def run(self) -> None:
         start_wall, start_sim = time.monotonic(), self.vehicle.time_s()
+        previous_frame_ms = -1
         while not self.stop:
             self.frame()
             if self.args.lockstep:
-                self.wait_for_mission()
+                self._mark_frame()
+                self.wait_for_mission(previous_frame_ms)
+                previous_frame_ms = self.vehicle.time_us() // 1000
             else:
                 ahead = (self.vehicle.time_s() - start_sim) / self.args.speed - (time.monotonic() - start_wall)
                 if ahead > 0:

@@ -41,6 +41,7 @@ class SimVehicle:
         self._r_rho_from_w = frames.rot_z(self.gamma_rad).T
         self._motors = np.zeros(4)
         self._imu = self._measure_imu(self.data.sensordata)
+        self._pose = self._true_pose()
 
     # -- clock -------------------------------------------------------------
     def time_s(self) -> float:
@@ -54,6 +55,10 @@ class SimVehicle:
         return self._imu
 
     def read_pose(self) -> PoseSample:
+        return self._pose
+
+    def _true_pose(self) -> PoseSample:
+        """Ground truth in R_rho (the "GT" position source), as LOCAL_NED."""
         r_w_flu = self.data.xmat[self._body].reshape(3, 3)
         p_rho = self._r_rho_from_w @ (self.data.xpos[self._body] - self.origin_w)
         v_rho = self._r_rho_from_w @ self.data.qvel[0:3]
@@ -81,10 +86,13 @@ class SimVehicle:
             mark = self.paint.observe(d.time, self._pad_contact_w()) or mark
         self.battery.drain(self._motors, dt_s)
         self._imu = self._measure_imu(sensor_sum / nstep)
+        self._pose = self._true_pose()
         return mark
 
     def _pad_contact_w(self) -> np.ndarray | None:
         d = self.data
+        if d.ncon == 0:
+            return None
         for i in range(d.ncon):
             c = d.contact[i]
             if (c.geom1 == self._pad and c.geom2 in self._walls) or (c.geom2 == self._pad and c.geom1 in self._walls):
