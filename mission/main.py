@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import math
 import select
-import signal
 import sys
 import time
 
@@ -22,6 +21,7 @@ import numpy as np
 import zenoh
 
 from dotpaint import bus, frames
+from dotpaint.lifecycle import stop_on_signals
 from dotpaint.px4 import API_REMOTE_PORT, MISSION_COMPUTER_COMPID, TYPE_MASK_POSITION_YAW, TYPE_MASK_VELOCITY_YAW
 from mission.commands import CommandSender
 from mission.drawing_upload import DrawingReceiver
@@ -160,11 +160,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     with zenoh.open(bus.loopback_config(listen_port=args.zenoh_port)) as session:
         computer = MissionComputer(args, session)
-
-        def stop(_signum, _frame):
-            computer.stop = True
-        signal.signal(signal.SIGTERM, stop)
-        signal.signal(signal.SIGINT, stop)
+        stop_on_signals(computer)
         try:
             return computer.run()
         finally:

@@ -18,7 +18,6 @@ import argparse
 import collections
 import math
 import select
-import signal
 import sys
 import time
 
@@ -26,6 +25,7 @@ import zenoh
 
 from autopilot.node import AutopilotNode, default_links
 from dotpaint import bus
+from dotpaint.lifecycle import stop_on_signals
 from dotpaint.px4 import MISSION_COMPUTER_COMPID, LinkPorts
 from sim_bridge import world
 from sim_bridge.vehicle import SimVehicle
@@ -141,11 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     with zenoh.open(bus.loopback_config(listen_port=args.zenoh_port)) as session:
         runner = SimRunner(args, session)
-
-        def stop(_signum, _frame):
-            runner.stop = True
-        signal.signal(signal.SIGTERM, stop)
-        signal.signal(signal.SIGINT, stop)
+        stop_on_signals(runner)
         try:
             runner.run()
         finally:

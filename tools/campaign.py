@@ -1,0 +1,88 @@
+"""``python -m tools.campaign``: the flat-wall sweep behind Table 1.
+
+Runs ``dotpaint run`` over gamma x estimator x seed, ``--jobs`` at a time
+(each on its own vehicle instance and ports), shows progress, and writes
+``table1.md``: mean and spread of the dot RMSE beside the paper's Table 1.
+"""
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import statistics
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from pathlib import Path
+
+# Paper Table 1 (cm): gamma -> (estimation+PTAM, estimation+GT, none+GT)
+PAPER_TABLE_1 = {0: (8.09, 5.67, 4.81), 10: (15.71, 4.67, 15.79), -10: (15.51, 7.71, 14.49),
+                 15: (22.68, 7.71, 18.89), -15: (23.37, 11.49, 17.34)}
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m tools.campaign", description=__doc__)
+    p.add_argument("--gammas", type=float, nargs="+", default=[0, 10, -10, 15, -15])
+    p.add_argument("--estimators", nargs="+", default=["paper", "none"])
+    p.add_argument("--seeds", type=int, nargs="+", default=[1])
+    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--out", default="runs/campaign")
+    p.add_argument("--first-instance", type=int, default=30)
+    return p.parse_args(argv)
+
+
+def run_one(out: Path, instance: int, gamma: float, estimator: str, seed: int) -> dict:
+    folder = out / f"g{gamma:+g}_{estimator}_s{seed}"
+    proc = subprocess.run([sys.executable, "-m", "tools.run", "--gamma", str(gamma), "--estimator", estimator,
+                           "--seed", str(seed), "--instance", str(instance), "--out", str(folder), "--quiet"],
+                          capture_output=True, text=True)
+    report_path = folder / "report.json"
+    report = json.loads(report_path.read_text()) if report_path.exists() else {}
+    return {"gamma": gamma, "estimator": estimator, "seed": seed, "exit": proc.returncode, **report}
+
+
+def cell(values: list[float]) -> str:
+    if not values:
+        return "n/a"
+    if len(values) == 1:
+        return f"{values[0]:.2f}"
+    return f"{statistics.mean(values):.2f} ± {statistics.stdev(values):.2f}"
+
+
+def table(results: list[dict], estimators: list[str], gammas: list[float]) -> str:
+    head = "| γ (deg) | " + " | ".join(f"{e}+gt (ours)" for e in estimators) + \
+        " | paper: est.+PTAM | paper: est.+GT | paper: none+GT |"
+    lines = [head, "|" + "---|" * (len(estimators) + 4)]
+    for g in gammas:
+        ours = [cell([r["rmse_cm"] for r in results if r["gamma"] == g and r["estimator"] == e and "rmse_cm" in r])
+                for e in estimators]
+        paper = PAPER_TABLE_1.get(int(g), ("", "", ""))
+        lines.append(f"| {g:+g} | " + " | ".join(ours) + " | " + " | ".join(str(v) for v in paper) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    grid = list(itertools.product(args.gammas, args.estimators, args.seeds))
+    results = []
+    with ThreadPoolExecutor(args.jobs) as pool:
+        futures = {}
+        for i, (g, e, s) in enumerate(grid):
+            futures[pool.submit(run_one, out, args.first_instance + i, g, e, s)] = (g, e, s)
+        for n, fut in enumerate(as_completed(futures), start=1):
+            r = fut.result()
+            results.append(r)
+            print(f"[{n}/{len(grid)}] gamma={r['gamma']:+g} {r['estimator']} seed={r['seed']}: "
+                  f"rmse={r.get('rmse_cm', float('nan')):.2f} cm exit={r['exit']} rtf={r.get('real_time_factor', 0):.1f}",
+                  flush=True)
+    (out / "results.json").write_text(json.dumps(results, indent=2))
+    md = table(results, args.estimators, args.gammas)
+    (out / "table1.md").write_text(md)
+    print(md)
+    return 0 if all(r["exit"] == 0 for r in results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
