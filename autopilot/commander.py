@@ -10,9 +10,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.control import Setpoint
 from autopilot.hal import PoseSample
+from autopilot.mission_exec import Leg
 from dotpaint.px4 import IGNORE_POSITION, IGNORE_VELOCITY, IGNORE_YAW, IGNORE_YAW_RATE, Px4Mode
 
 # MAV_RESULT
@@ -59,6 +61,10 @@ class Commander:
         self._still_since_s: float | None = None
         self._landed_since_s: float | None = None
         self._pose: PoseSample | None = None
+        self.mission_legs: list[Leg] = []
+        self.mission_seq = 0
+        self.mission_events: list[tuple[str, int]] = []  # ("reached" | "current", seq)
+        self._leg_arrived_s: float | None = None
 
     # -- commands ----------------------------------------------------------
     def arm(self, now_s: float, arm: bool, force: bool, battery_fraction: float) -> int:
@@ -105,8 +111,21 @@ class Commander:
             self.status_text(4, "No RC: manual modes unavailable in the air")
             return DENIED
         if mode == Px4Mode.MISSION:
-            return UNSUPPORTED
+            return self.start_mission(now_s, self.mission_seq if self.mission_seq < len(self.mission_legs) else 0)
         self._enter(mode)
+        return ACCEPTED
+
+    def start_mission(self, now_s: float, first_seq: int) -> int:
+        if not self.mission_legs or not 0 <= first_seq < len(self.mission_legs):
+            self.status_text(4, "Mission start denied: no mission")
+            return DENIED
+        if not self.armed:
+            self.status_text(4, "Mission start denied: disarmed")
+            return DENIED
+        self.mission_seq = first_seq
+        self._leg_arrived_s = None
+        self._enter(Px4Mode.MISSION)
+        self.mission_events.append(("current", first_seq))
         return ACCEPTED
 
     def takeoff(self, now_s: float) -> int:
@@ -139,7 +158,8 @@ class Commander:
             return None
         if self.mode == Px4Mode.OFFBOARD and not self._offboard_fresh(now_s, self.params["COM_OF_LOSS_T"]):
             self._offboard_lost()
-        if self.landed == LandedState.ON_GROUND and self.mode not in (Px4Mode.TAKEOFF, Px4Mode.OFFBOARD):
+        if self.landed == LandedState.ON_GROUND and self.mode not in (Px4Mode.TAKEOFF, Px4Mode.OFFBOARD,
+                                                                      Px4Mode.MISSION):
             self._auto_disarm(now_s)
             return None
         if self.mode == Px4Mode.TAKEOFF:
@@ -150,6 +170,8 @@ class Commander:
             return self._land_step(pose)
         if self.mode == Px4Mode.RTL:
             return self._rtl_step(pose)
+        if self.mode == Px4Mode.MISSION:
+            return self._mission_step(now_s, pose)
         return Setpoint(position_ned_m=self.hold_ned, yaw_rad=self.hold_yaw_rad)
 
     # -- internals ---------------------------------------------------------
@@ -238,3 +260,39 @@ class Commander:
         if self._rtl_phase == "descend":
             return self._land_step(pose)
         return Setpoint(position_ned_m=self.hold_ned, yaw_rad=self.hold_yaw_rad)
+
+    def _mission_step(self, now_s: float, pose: PoseSample) -> Setpoint:
+        leg = self.mission_legs[self.mission_seq]
+        if leg.command in (mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH):
+            land = leg.command == mavlink.MAV_CMD_NAV_LAND
+            self._enter(Px4Mode.LAND if land else Px4Mode.RTL)
+            if land and leg.target_xy is not None:
+                self.hold_ned[:2] = leg.target_xy
+            self._leg_reached(now_s)
+            return self._land_step(pose) if land else self._rtl_step(pose)
+        target = self.hold_ned.copy()
+        if leg.target_xy is not None:
+            target[:2] = leg.target_xy
+        if leg.target_down_m is not None and (leg.command != mavlink.MAV_CMD_NAV_TAKEOFF or leg.target_down_m < 0):
+            target[2] = leg.target_down_m
+        elif leg.command == mavlink.MAV_CMD_NAV_TAKEOFF:
+            target[2] = self.home_ned[2] - self.params["MIS_TAKEOFF_ALT"]
+        if np.linalg.norm(pose.position_ned_m - target) < leg.accept_m:
+            if self._leg_arrived_s is None:
+                self._leg_arrived_s = now_s
+            if now_s - self._leg_arrived_s >= leg.hold_s:
+                self.hold_ned = target.copy()
+                self._leg_reached(now_s)
+        else:
+            self._leg_arrived_s = None
+        return Setpoint(position_ned_m=target, yaw_rad=self.hold_yaw_rad)
+
+    def _leg_reached(self, now_s: float) -> None:
+        self.mission_events.append(("reached", self.mission_seq))
+        self._leg_arrived_s = None
+        if self.mission_seq + 1 < len(self.mission_legs):
+            self.mission_seq += 1
+            self.mission_events.append(("current", self.mission_seq))
+        elif self.mode == Px4Mode.MISSION:
+            self.mission_seq = len(self.mission_legs)
+            self._enter(Px4Mode.LOITER)  # PX4 holds after the last item

@@ -74,9 +74,13 @@ class MulticopterController:
         self._mix = np.linalg.inv(quad_x_allocation(airframe))
         self._inertia = np.array(airframe.inertia_kgm2)
         self._vel_integral = np.zeros(3)
-        self._vel_p, self._vel_i = np.array(self.gains.vel_p), np.array(self.gains.vel_i)
-        self._att_p, self._rate_p = np.array(self.gains.att_p), np.array(self.gains.rate_p)
-        self._pos_p = np.array(self.gains.pos_p)
+        self.set_gains(self.gains)
+
+    def set_gains(self, gains: ControlGains) -> None:
+        self.gains = gains
+        self._vel_p, self._vel_i = np.array(gains.vel_p), np.array(gains.vel_i)
+        self._att_p, self._rate_p = np.array(gains.att_p), np.array(gains.rate_p)
+        self._pos_p = np.array(gains.pos_p)
 
     def reset(self) -> None:
         self._vel_integral[:] = 0.0

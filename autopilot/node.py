@@ -13,12 +13,13 @@ from typing import Callable
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot import telemetry
-from autopilot.commander import ACCEPTED, DENIED, UNSUPPORTED, Commander
+from autopilot import mission_exec, telemetry
+from autopilot.commander import ACCEPTED, DENIED, FAILED, UNSUPPORTED, Commander
 from autopilot.control import MulticopterController
 from autopilot.hal import AirframeParams, VehicleHal
-from autopilot.link import LinkConfig, UdpLink
-from autopilot.params import DEFAULT_PARAMS
+from autopilot.link import LinkConfig, TlogWriter, UdpLink
+from autopilot.params import BY_NAME, GAIN_PARAMS, SPECS, ParamStore, from_wire, wire_value
+from dotpaint.mission_protocol import MissionServer
 from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID, Px4Mode
 
 IDLE_MOTOR_FRACTION = 0.05
@@ -26,11 +27,11 @@ FORCE_MAGIC = 21196
 
 # Default streams (Hz), as PX4's "onboard" (API) and "normal" (GCS) profiles.
 API_STREAMS_HZ = {"HEARTBEAT": 1, "HIGHRES_IMU": 50, "ATTITUDE_QUATERNION": 50, "ATTITUDE": 20,
-                  "LOCAL_POSITION_NED": 30, "EXTENDED_SYS_STATE": 5, "SYS_STATUS": 1, "BATTERY_STATUS": 1,
-                  "HOME_POSITION": 0.5, "SYSTEM_TIME": 1}
+                  "LOCAL_POSITION_NED": 30, "GLOBAL_POSITION_INT": 5, "EXTENDED_SYS_STATE": 5, "SYS_STATUS": 1,
+                  "BATTERY_STATUS": 1, "HOME_POSITION": 0.5, "SYSTEM_TIME": 1, "MISSION_CURRENT": 1}
 GCS_STREAMS_HZ = {"HEARTBEAT": 1, "ATTITUDE": 10, "ATTITUDE_QUATERNION": 10, "LOCAL_POSITION_NED": 10,
-                  "EXTENDED_SYS_STATE": 1, "SYS_STATUS": 1, "BATTERY_STATUS": 1, "HOME_POSITION": 0.5,
-                  "SYSTEM_TIME": 1, "HIGHRES_IMU": 5}
+                  "GLOBAL_POSITION_INT": 5, "EXTENDED_SYS_STATE": 1, "SYS_STATUS": 1, "BATTERY_STATUS": 1,
+                  "HOME_POSITION": 0.5, "SYSTEM_TIME": 1, "HIGHRES_IMU": 5, "MISSION_CURRENT": 1}
 
 STREAM_IDS = {name: getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in API_STREAMS_HZ}
 STREAM_NAMES = {v: k for k, v in STREAM_IDS.items()}
@@ -61,15 +62,20 @@ class LinkState:
 
 class AutopilotNode:
     def __init__(self, hal: VehicleHal, airframe: AirframeParams, links: list[LinkConfig],
-                 params: dict[str, float] | None = None):
+                 params: ParamStore | None = None, tlog: TlogWriter | None = None):
         self.hal = hal
-        self.params = dict(DEFAULT_PARAMS, **(params or {}))
-        self.links = [LinkState(UdpLink(c), c.streams_hz) for c in links]
+        self.params = params or ParamStore()
+        self.tlog = tlog
+        self.links = [LinkState(UdpLink(c, tlog), c.streams_hz) for c in links]
         for state in self.links:
             for name in state.default_hz:
                 state.reset_stream(name, None)
         self.commander = Commander(self.params, self.status_text)
-        self.controller = MulticopterController(airframe)
+        self.controller = MulticopterController(airframe, self.params.gains())
+        # One mission store for all links; answers go back on the link that asked.
+        self._reply_link: UdpLink | None = None
+        self.missions = MissionServer(self._reply, self.links[0].link.mav, mission_exec.item_error,
+                                      mission_exec.MAX_ITEMS, on_change=self._mission_changed)
         self.message_hooks: list[Callable[[UdpLink, mavlink.MAVLink_message], None]] = []
         self._last_tick_us: int | None = None
         self._battery_state = mavlink.MAV_BATTERY_CHARGE_STATE_OK
@@ -86,6 +92,14 @@ class AutopilotNode:
 
     def link_state(self, name: str) -> LinkState:
         return next(s for s in self.links if s.link.name == name)
+
+    def _reply(self, msg: mavlink.MAVLink_message) -> None:
+        if self._reply_link is not None:
+            self._reply_link.send(msg)
+
+    def _mission_changed(self, items: list) -> None:
+        self.commander.mission_legs = mission_exec.legs_from_items(items, self.commander.home_ned)
+        self.commander.mission_seq = 0
 
     def status_text(self, severity: int, text: str) -> None:
         for state in self.links:
@@ -114,7 +128,7 @@ class AutopilotNode:
         known = [s for s in others if any(sys == target_sys and (target_comp == 0 or comp == target_comp)
                                           for sys, comp in s.link.seen)]
         for state in (known if target_sys and known else others):
-            state.link.send_bytes(msg.get_msgbuf())
+            state.link.forward(msg.get_msgbuf())
 
     # -- message handling ----------------------------------------------------
     def _handle(self, source: LinkState, msg: mavlink.MAVLink_message) -> None:
@@ -125,6 +139,47 @@ class AutopilotNode:
                                              (msg.vx, msg.vy, msg.vz), msg.yaw, msg.yaw_rate)
         elif kind in ("COMMAND_LONG", "COMMAND_INT"):
             self._command(source, msg, now_s)
+        elif kind.startswith("PARAM_"):
+            self._param(source, msg)
+        elif kind.startswith("MISSION_"):
+            self._reply_link = source.link
+            self.missions.locked = self.commander.mode == Px4Mode.MISSION
+            self.missions.handle(msg)
+        elif kind == "TIMESYNC" and msg.tc1 == 0:
+            source.link.send(source.link.mav.timesync_encode(self.hal.time_us() * 1000, msg.ts1))
+        elif kind == "SETUP_SIGNING":
+            self._setup_signing(source, msg)
+
+    def _param(self, source: LinkState, msg: mavlink.MAVLink_message) -> None:
+        kind = msg.get_type()
+        if kind == "PARAM_REQUEST_LIST":
+            for spec in SPECS:
+                source.link.queue(self._param_value(source.link.mav, spec.name))
+            source.link.flush()
+            return
+        name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else msg.param_id
+        if kind == "PARAM_REQUEST_READ":
+            if msg.param_index >= 0:
+                name = SPECS[msg.param_index].name if msg.param_index < len(SPECS) else None
+            if name in BY_NAME:
+                source.link.send(self._param_value(source.link.mav, name))
+        elif kind == "PARAM_SET" and name in BY_NAME:
+            if self.params.set(name, from_wire(BY_NAME[name], msg.param_value)) and name in GAIN_PARAMS:
+                self.controller.set_gains(self.params.gains())
+            self.send_all(lambda mav: self._param_value(mav, name))  # PX4 broadcasts the new value
+
+    def _param_value(self, mav: mavlink.MAVLink, name: str) -> mavlink.MAVLink_message:
+        spec = BY_NAME[name]
+        return mav.param_value_encode(name.encode(), wire_value(spec, self.params[name]), spec.type, len(SPECS),
+                                      self.params.index(name))
+
+    def _setup_signing(self, source: LinkState, msg: mavlink.MAVLink_message) -> None:
+        """Accept a new key on this link only while disarmed (PX4); never forwarded."""
+        if self.commander.armed:
+            self.status_text(4, "SETUP_SIGNING refused: armed")
+            return
+        source.link.set_signing_key(bytes(msg.secret_key))
+        self.status_text(6, f"Signing key set on {source.link.name} link")
 
     def _command(self, source: LinkState, msg: mavlink.MAVLink_message, now_s: float) -> None:
         cmd = msg.command
@@ -147,6 +202,12 @@ class AutopilotNode:
             result = self._send_requested(source, int(p[0]))
         elif cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             result = self._send_requested(source, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+        elif cmd == mavlink.MAV_CMD_MISSION_START:
+            result = c.start_mission(now_s, int(p[0]) if p[0] > 0 else 0)
+        elif cmd == mavlink.MAV_CMD_DO_SET_HOME:
+            result = FAILED if self.commander.armed else ACCEPTED
+            if result == ACCEPTED and p[0] >= 0.5:
+                self.commander.home_ned = self.hal.read_pose().position_ned_m.copy()
         else:
             result = UNSUPPORTED
         source.link.send(source.link.mav.command_ack_encode(cmd, result, 0, 0, msg.get_srcSystem(),
@@ -185,7 +246,16 @@ class AutopilotNode:
         else:
             motors = self.controller.update(dt_s, setpoint, pose, imu.gyro_frd_radps).motors
         self.hal.write_motors(motors)
+        self._mission_progress()
         self._stream(now_us)
+
+    def _mission_progress(self) -> None:
+        for kind, seq in self.commander.mission_events:
+            if kind == "reached":
+                self.send_all(lambda mav: mav.mission_item_reached_encode(seq))
+            else:
+                self.send_all(lambda mav: mav.mission_current_encode(seq))
+        self.commander.mission_events.clear()
 
     def _battery_failsafe(self) -> None:
         fraction = self.hal.read_battery().remaining_fraction
@@ -233,6 +303,10 @@ class AutopilotNode:
             return telemetry.home_position(mav, c)
         if name == "SYSTEM_TIME":
             return telemetry.system_time(mav, self.hal.time_us())
+        if name == "GLOBAL_POSITION_INT":
+            return telemetry.global_position_int(mav, self.hal.read_pose(), c)
+        if name == "MISSION_CURRENT":
+            return mav.mission_current_encode(min(c.mission_seq, max(0, len(c.mission_legs) - 1)))
         raise KeyError(name)
 
     def flush(self) -> None:
@@ -243,6 +317,8 @@ class AutopilotNode:
     def close(self) -> None:
         for state in self.links:
             state.link.close()
+        if self.tlog is not None:
+            self.tlog.close()
 
 
 def default_links(ports) -> list[LinkConfig]:

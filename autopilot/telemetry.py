@@ -88,8 +88,20 @@ def battery_status(mav: mavlink.MAVLink, battery: BatterySample, params: dict[st
 
 def home_position(mav: mavlink.MAVLink, cmd: Commander) -> mavlink.MAVLink_message:
     h = cmd.home_ned
+    lat, lon, alt = frames.ned_to_global(h)
     q = [math.cos(cmd.home_yaw_rad / 2), 0.0, 0.0, math.sin(cmd.home_yaw_rad / 2)]
-    return mav.home_position_encode(0, 0, 0, float(h[0]), float(h[1]), float(h[2]), q, 0.0, 0.0, 0.0)
+    return mav.home_position_encode(int(lat * 1e7), int(lon * 1e7), int(alt * 1000), float(h[0]), float(h[1]),
+                                    float(h[2]), q, 0.0, 0.0, 0.0)
+
+
+def global_position_int(mav: mavlink.MAVLink, pose: PoseSample, cmd: Commander) -> mavlink.MAVLink_message:
+    """Local position seen from the fixed geodetic home (no GNSS on board, as PX4 SITL's fake one)."""
+    p, v = pose.position_ned_m, pose.velocity_ned_mps
+    lat, lon, alt = frames.ned_to_global(p)
+    heading = int(math.degrees(frames.yaw_of_rotmat(pose.r_ned_from_frd)) % 360 * 100)
+    return mav.global_position_int_encode(pose.time_us // 1000, int(lat * 1e7), int(lon * 1e7), int(alt * 1000),
+                                          int((cmd.home_ned[2] - p[2]) * 1000), int(v[0] * 100), int(v[1] * 100),
+                                          int(v[2] * 100), heading)
 
 
 def system_time(mav: mavlink.MAVLink, time_us: int) -> mavlink.MAVLink_message:
@@ -98,6 +110,7 @@ def system_time(mav: mavlink.MAVLink, time_us: int) -> mavlink.MAVLink_message:
 
 def autopilot_version(mav: mavlink.MAVLink) -> mavlink.MAVLink_message:
     caps = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-            | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
+            | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+            | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE)
     return mav.autopilot_version_encode(caps, 0x010F0000, 0, 0, 0, bytes(8), bytes(8), bytes(8), 0, 0, 1)
 

@@ -124,3 +124,29 @@ def euler_zyx_of_rotmat(r: np.ndarray) -> tuple[float, float, float]:
     roll = math.atan2(r[2, 1], r[2, 2])
     yaw = math.atan2(r[1, 0], r[0, 0])
     return roll, pitch, yaw
+
+
+# A flat-earth geodetic reference for missions in global frames: the vehicle
+# has no GNSS, so, as PX4 SITL does, latitude/longitude are the local NED
+# position seen from a fixed home (PX4 SITL's default, Zurich).
+EARTH_RADIUS_M = 6371000.0
+DEFAULT_HOME_LAT_DEG = 47.397742
+DEFAULT_HOME_LON_DEG = 8.545594
+DEFAULT_HOME_ALT_M = 488.0
+
+
+def ned_to_global(ned_m, lat0_deg: float = DEFAULT_HOME_LAT_DEG, lon0_deg: float = DEFAULT_HOME_LON_DEG,
+                  alt0_m: float = DEFAULT_HOME_ALT_M) -> tuple[float, float, float]:
+    """(lat_deg, lon_deg, alt_m AMSL) of a local NED position (equirectangular)."""
+    north, east, down = (float(v) for v in ned_m)
+    lat = lat0_deg + math.degrees(north / EARTH_RADIUS_M)
+    lon = lon0_deg + math.degrees(east / (EARTH_RADIUS_M * math.cos(math.radians(lat0_deg))))
+    return lat, lon, alt0_m - down
+
+
+def global_to_ned(lat_deg: float, lon_deg: float, alt_m: float, lat0_deg: float = DEFAULT_HOME_LAT_DEG,
+                  lon0_deg: float = DEFAULT_HOME_LON_DEG, alt0_m: float = DEFAULT_HOME_ALT_M) -> np.ndarray:
+    """Inverse of :func:`ned_to_global`."""
+    north = math.radians(lat_deg - lat0_deg) * EARTH_RADIUS_M
+    east = math.radians(lon_deg - lon0_deg) * EARTH_RADIUS_M * math.cos(math.radians(lat0_deg))
+    return np.array([north, east, alt0_m - alt_m])

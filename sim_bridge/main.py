@@ -20,10 +20,13 @@ import math
 import select
 import sys
 import time
+from pathlib import Path
 
 import zenoh
 
-from autopilot.node import AutopilotNode, default_links
+from autopilot.link import LinkConfig, TlogWriter, read_key_file
+from autopilot.node import GCS_STREAMS_HZ, AutopilotNode, default_links
+from autopilot.params import ParamStore
 from dotpaint import bus
 from dotpaint.lifecycle import stop_on_signals
 from dotpaint.px4 import MISSION_COMPUTER_COMPID, LinkPorts
@@ -38,7 +41,7 @@ LOCKSTEP_RESEND_S = 0.5
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="dotpaint sim", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--scenario", default="flat", choices=["flat"], help="world to build")
+    p.add_argument("--scenario", default="flat", choices=["flat", "open"], help="world: flat wall, or no wall")
     p.add_argument("--gamma", type=float, default=0.0, help="placement angle error gamma, degrees")
     p.add_argument("--delta-x", type=float, default=0.0, help="placement offset delta_x in R_w, m")
     p.add_argument("--delta-y", type=float, default=-1.1, help="placement offset delta_y in R_w, m")
@@ -48,18 +51,58 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--speed", type=float, default=1.0, help="wall-clock speed factor without lockstep")
     p.add_argument("--zenoh-port", type=int, default=7448, help="zenoh listen port on 127.0.0.1")
     p.add_argument("--vehicle", default="v0", help="zenoh namespace of this vehicle")
+    p.add_argument("--state-dir", type=Path, default=None,
+                   help="where parameters and signing timestamps persist (default ~/.local/state/dotpaint/instance-N)")
+    p.add_argument("--signing-key", type=Path, help="MAVLink 2 signing key file (32 bytes, 64 hex digits or passphrase)")
+    p.add_argument("--signed-links", default="gcs", help="comma-separated links that require signing (gcs, api, extra names)")
+    p.add_argument("--link", action="append", default=[], metavar="NAME:LOCAL:REMOTE",
+                   help="an extra MAVLink link (GCS stream set), e.g. qgc:18571:14551")
+    p.add_argument("--tlog", type=Path, help="MAVLink telemetry log (.tlog) of every link")
     args = p.parse_args(argv)
     if args.speed <= 0:
         p.error("--speed must be > 0")
+    if args.state_dir is None:
+        args.state_dir = Path.home() / ".local" / "state" / "dotpaint" / f"instance-{args.instance}"
+    try:
+        args.links = build_links(args)
+    except ValueError as exc:
+        p.error(str(exc))
     return args
+
+
+def build_links(args: argparse.Namespace) -> list[LinkConfig]:
+    links = default_links(LinkPorts.for_instance(args.instance))
+    for spec in args.link:
+        try:
+            name, local, remote = spec.split(":")
+            links.append(LinkConfig(name, int(local), int(remote), streams_hz=dict(GCS_STREAMS_HZ)))
+        except ValueError:
+            raise ValueError(f"--link {spec!r}: expected NAME:LOCAL_PORT:REMOTE_PORT") from None
+    signed = {n.strip() for n in args.signed_links.split(",") if n.strip()}
+    unknown = signed - {l.name for l in links}
+    if args.signing_key is not None:
+        if unknown:
+            raise ValueError(f"--signed-links: no link named {', '.join(sorted(unknown))}")
+        key = read_key_file(args.signing_key)
+        for link in links:
+            if link.name in signed:
+                link.signing_key = key
+                link.signing_state = args.state_dir / f"signing-{link.name}.timestamp"
+    return links
 
 
 class SimRunner:
     def __init__(self, args: argparse.Namespace, session: zenoh.Session):
         placement = world.Placement(args.delta_x, args.delta_y, math.radians(args.gamma))
         self.args = args
-        self.vehicle = SimVehicle(placement, seed=args.seed)
-        self.node = AutopilotNode(self.vehicle, world.AIRFRAME, default_links(LinkPorts.for_instance(args.instance)))
+        self.vehicle = SimVehicle(placement, seed=args.seed, walls=args.scenario != "open")
+        tlog = None
+        if args.tlog is not None:
+            args.tlog.parent.mkdir(parents=True, exist_ok=True)
+            start_us = int(time.time() * 1e6)  # the log's timeline: wall clock at start + simulated time
+            tlog = TlogWriter(open(args.tlog, "wb"), lambda: start_us + self.vehicle.time_us())
+        params = ParamStore(args.state_dir / "params.json")
+        self.node = AutopilotNode(self.vehicle, world.AIRFRAME, args.links, params, tlog)
         self.api_state = self.node.link_state("api")
         self.api = self.api_state.link
         self.session = session

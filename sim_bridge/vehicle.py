@@ -22,9 +22,9 @@ class SimVehicle:
     """
 
     def __init__(self, placement: world.Placement, seed: int, imu_noise: ImuNoise | None = None,
-                 battery: BatteryParams | None = None):
+                 battery: BatteryParams | None = None, walls: bool = True):
         self.placement = placement
-        self.model = mujoco.MjModel.from_xml_string(world.build_mjcf(placement))
+        self.model = mujoco.MjModel.from_xml_string(world.build_mjcf(placement, walls))
         self.data = mujoco.MjData(self.model)
         mujoco.mj_forward(self.model, self.data)
         self.rng = np.random.default_rng(seed)
@@ -32,7 +32,7 @@ class SimVehicle:
         self.battery = Battery(battery or BatteryParams())
         self.paint = PaintRecorder()
         self._pad = self.model.geom("pad").id
-        self._walls = {self.model.geom("wall").id: "wall"}
+        self._walls = {self.model.geom("wall").id: "wall"} if walls else {}
         self._body = self.model.body("drone").id
         self._accel_adr = self.model.sensor("accel").adr[0]
         self._gyro_adr = self.model.sensor("gyro").adr[0]

@@ -63,7 +63,8 @@ def _motor_sites_flu() -> list[tuple[float, float, float]]:
     return [(a, -a, -1.0), (-a, a, -1.0), (a, a, 1.0), (-a, -a, 1.0)]
 
 
-def build_mjcf(placement: Placement) -> str:
+def build_mjcf(placement: Placement, walls: bool = True) -> str:
+    """The world; ``walls=False`` is the open scenario (floor and home pad only)."""
     px, py = placement.delta_x_m, placement.delta_y_m
     half = placement.gamma_rad / 2.0
     quat = f"{math.cos(half):.9f} 0 0 {math.sin(half):.9f}"
@@ -78,6 +79,9 @@ def build_mjcf(placement: Placement) -> str:
         f'dyntype="filterexact" dynprm="{MOTOR_TIME_CONSTANT_S}" gainprm="{MAX_THRUST_PER_MOTOR_N}" '
         f'ctrlrange="0 1" ctrllimited="true"/>'
         for i, (_, _, s) in enumerate(_motor_sites_flu()))
+    wall = (f'    <geom name="wall" type="box" pos="0 {WALL_THICKNESS_M / 2} {WALL_HEIGHT_M / 2}" '
+            f'size="{WALL_HALF_LENGTH_M} {WALL_THICKNESS_M / 2} {WALL_HEIGHT_M / 2}" rgba="0.9 0.9 0.85 1"/>\n'
+            if walls else "")
     return f"""
 <mujoco model="dotpaint">
   <option timestep="{PHYSICS_DT_S}" integrator="implicitfast"/>
@@ -86,9 +90,7 @@ def build_mjcf(placement: Placement) -> str:
   </default>
   <worldbody>
     <geom name="floor" type="plane" size="10 10 0.1" rgba="0.6 0.6 0.6 1"/>
-    <geom name="wall" type="box" pos="0 {WALL_THICKNESS_M / 2} {WALL_HEIGHT_M / 2}"
-          size="{WALL_HALF_LENGTH_M} {WALL_THICKNESS_M / 2} {WALL_HEIGHT_M / 2}" rgba="0.9 0.9 0.85 1"/>
-    <geom name="home_pad" type="box" pos="{px} {py} {HOME_PAD_THICKNESS_M / 2}"
+{wall}    <geom name="home_pad" type="box" pos="{px} {py} {HOME_PAD_THICKNESS_M / 2}"
           size="0.25 0.25 {HOME_PAD_THICKNESS_M / 2}" rgba="0.2 0.5 0.2 1"/>
     <body name="drone" pos="{px} {py} {z0}" quat="{quat}">
       <freejoint name="drone_free"/>

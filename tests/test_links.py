@@ -20,7 +20,8 @@ def start_vehicle(processes, instance: int, lockstep: bool = False, speed: float
     mzp, szp = bus.zenoh_ports(instance)
     ports = LinkPorts.for_instance(instance)
     sim_args = ["--lockstep"] if lockstep else ["--speed", str(speed)]
-    processes.start("sim", "sim_bridge", "--instance", str(instance), "--zenoh-port", str(szp), *sim_args)
+    processes.start("sim", "sim_bridge", "--instance", str(instance), "--zenoh-port", str(szp),
+                    "--state-dir", str(processes.log_dir / "state"), *sim_args)
     processes.start("mission", "mission", "--url", f"udpin:127.0.0.1:{ports.api_remote}", "--zenoh-port", str(mzp),
                     "--vehicle", f"v{instance}", *(["--lockstep"] if lockstep else []))
     return ports, mzp

@@ -96,7 +96,8 @@ def main(argv: list[str] | None = None) -> int:
     procs = [
         spawn(["sim_bridge", "--lockstep", "--scenario", args.scenario, "--gamma", str(args.gamma),
                "--delta-x", str(args.delta_x), "--delta-y", str(args.delta_y), "--seed", str(args.seed),
-               "--instance", str(args.instance), "--zenoh-port", str(sim_zport), "--vehicle", vehicle],
+               "--instance", str(args.instance), "--zenoh-port", str(sim_zport), "--vehicle", vehicle,
+               "--state-dir", str(out / "vehicle"), "--tlog", str(out / "flight.tlog")],
               out / "sim.log"),
         spawn(["mission", "--lockstep", "--estimator", args.estimator, "--url", f"udpin:127.0.0.1:{ports.api_remote}",
                "--zenoh-port", str(mission_zport),
