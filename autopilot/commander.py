@@ -212,7 +212,7 @@ class Commander:
             self.landed = LandedState.IN_AIR
             self._landed_since_s = None
         elif self.landed != LandedState.ON_GROUND and alt < LANDED_ALT_M and abs(pose.velocity_ned_mps[2]) < 0.1 \
-                and self.mode in (Px4Mode.LAND, Px4Mode.RTL):
+                and (self.mode in (Px4Mode.LAND, Px4Mode.RTL) or not self.armed):
             if self._still_since_s is None:
                 self._still_since_s = now_s
             elif now_s - self._still_since_s > LAND_STILL_TIME_S:

@@ -31,6 +31,7 @@ from dotpaint import bus
 from dotpaint.lifecycle import stop_on_signals
 from dotpaint.px4 import MISSION_COMPUTER_COMPID, LinkPorts
 from sim_bridge import world
+from sim_bridge.battery import BatteryParams
 from sim_bridge.vehicle import SimVehicle
 
 CONTROL_DT_S = 0.004  # 250 Hz control loop and IMU
@@ -58,9 +59,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--link", action="append", default=[], metavar="NAME:LOCAL:REMOTE",
                    help="an extra MAVLink link (GCS stream set), e.g. qgc:18571:14551")
     p.add_argument("--tlog", type=Path, help="MAVLink telemetry log (.tlog) of every link")
+    p.add_argument("--battery-capacity", type=float, default=BatteryParams.capacity_mah, help="pack capacity, mAh")
+    p.add_argument("--battery-start", type=float, default=1.0, help="state of charge at start, 0..1")
     args = p.parse_args(argv)
     if args.speed <= 0:
         p.error("--speed must be > 0")
+    if args.battery_capacity <= 0 or not 0.0 <= args.battery_start <= 1.0:
+        p.error("--battery-capacity must be > 0 and --battery-start within 0..1")
     if args.state_dir is None:
         args.state_dir = Path.home() / ".local" / "state" / "dotpaint" / f"instance-{args.instance}"
     try:
@@ -95,7 +100,9 @@ class SimRunner:
     def __init__(self, args: argparse.Namespace, session: zenoh.Session):
         placement = world.Placement(args.delta_x, args.delta_y, math.radians(args.gamma))
         self.args = args
-        self.vehicle = SimVehicle(placement, seed=args.seed, walls=args.scenario != "open")
+        battery = BatteryParams(capacity_mah=args.battery_capacity)
+        self.vehicle = SimVehicle(placement, seed=args.seed, battery=battery, walls=args.scenario != "open")
+        self.vehicle.battery.consumed_mah = (1.0 - args.battery_start) * args.battery_capacity
         tlog = None
         if args.tlog is not None:
             args.tlog.parent.mkdir(parents=True, exist_ok=True)
