@@ -140,6 +140,11 @@ class Commander:
     def offboard_setpoint(self, now_s: float, frame: int, type_mask: int, pos, vel, yaw: float,
                           yaw_rate: float) -> None:
         pos, vel = np.array(pos, float), np.array(vel, float)
+        here = self._pose.position_ned_m if self._pose is not None else np.zeros(3)
+        pos = np.where(np.isfinite(pos), pos, here)  # NaN: this axis where the vehicle is
+        vel = np.where(np.isfinite(vel), vel, 0.0)
+        yaw = yaw if math.isfinite(yaw) else self._yaw(self._pose)
+        yaw_rate = yaw_rate if math.isfinite(yaw_rate) else 0.0
         if frame == 8:  # MAV_FRAME_BODY_NED: body-yaw-aligned, origin at the vehicle
             c, s = math.cos(self._yaw(self._pose)), math.sin(self._yaw(self._pose))
             rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])

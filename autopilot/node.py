@@ -7,6 +7,8 @@ between links as PX4 does with forwarding enabled.
 """
 from __future__ import annotations
 
+import math
+import sys
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -119,7 +121,11 @@ class AutopilotNode:
         for hook in self.message_hooks:
             hook(source.link, msg)
         if for_us:
-            self._handle(source, msg)
+            try:
+                self._handle(source, msg)
+            except Exception as exc:  # one malformed message must never stop the vehicle
+                print(f"autopilot: dropped {msg.get_type()} from {msg.get_srcSystem()}/{msg.get_srcComponent()}: "
+                      f"{exc!r}", file=sys.stderr)
 
     def _forward(self, source: LinkState, msg: mavlink.MAVLink_message, target_sys: int, target_comp: int) -> None:
         if msg.get_type() == "SETUP_SIGNING":
@@ -182,8 +188,18 @@ class AutopilotNode:
         self.status_text(6, f"Signing key set on {source.link.name} link")
 
     def _command(self, source: LinkState, msg: mavlink.MAVLink_message, now_s: float) -> None:
+        """Exactly one COMMAND_ACK per command (MAVSDK sends unused params as NaN)."""
         cmd = msg.command
-        p = [msg.param1, msg.param2, msg.param3, msg.param4]
+        p = [v if math.isfinite(v) else 0.0 for v in (msg.param1, msg.param2, msg.param3, msg.param4)]
+        try:
+            result = self._execute(source, cmd, p, now_s)
+        except (ValueError, IndexError, KeyError) as exc:
+            self.status_text(3, f"Command {cmd} failed: {exc}"[:50])
+            result = FAILED
+        source.link.send(source.link.mav.command_ack_encode(cmd, result, 0, 0, msg.get_srcSystem(),
+                                                            msg.get_srcComponent()))
+
+    def _execute(self, source: LinkState, cmd: int, p: list[float], now_s: float) -> int:
         c = self.commander
         if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             result = c.arm(now_s, p[0] > 0.5, int(p[1]) == FORCE_MAGIC, self.hal.read_battery().remaining_fraction)
@@ -210,8 +226,7 @@ class AutopilotNode:
                 self.commander.home_ned = self.hal.read_pose().position_ned_m.copy()
         else:
             result = UNSUPPORTED
-        source.link.send(source.link.mav.command_ack_encode(cmd, result, 0, 0, msg.get_srcSystem(),
-                                                            msg.get_srcComponent()))
+        return result
 
     def _set_interval(self, source: LinkState, msg_id: int, interval_us: float) -> int:
         name = STREAM_NAMES.get(msg_id)

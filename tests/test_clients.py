@@ -1,0 +1,116 @@
+"""Real MAVLink clients against `dotpaint sim --scenario open` at speed 1 (wall clock)."""
+import asyncio
+import subprocess
+import sys
+import time
+
+import pytest
+
+from dotpaint.px4 import LinkPorts
+
+INSTANCE = 70
+
+
+@pytest.fixture(scope="module")
+def vehicle(tmp_path_factory):
+    state = tmp_path_factory.mktemp("state")
+    proc = subprocess.Popen([sys.executable, "-m", "sim_bridge", "--scenario", "open", "--speed", "1",
+                             "--instance", str(INSTANCE), "--zenoh-port", "9370", "--state-dir", str(state)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    time.sleep(1.0)
+    yield LinkPorts.for_instance(INSTANCE)
+    proc.terminate()
+    proc.wait(10)
+
+
+async def wait_for(agen_factory, predicate, timeout_s: float):
+    async def scan():
+        async for value in agen_factory():
+            if predicate(value):
+                return value
+    return await asyncio.wait_for(scan(), timeout_s)
+
+
+def test_mavsdk_flies_arm_takeoff_offboard_rtl(vehicle):
+    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.action import ActionAsync
+    from mavsdk.asyncio.plugins.offboard import OffboardAsync
+    from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+    from mavsdk.plugins.offboard import PositionNedYaw, VelocityNedYaw
+    from mavsdk.plugins.telemetry import FlightMode, LandedState
+
+    async def fly():
+        config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+        async with Mavsdk(config) as mavsdk:
+            await mavsdk.add_any_connection(f"udpin://127.0.0.1:{vehicle.api_remote}")
+            system = await mavsdk.first_autopilot(timeout_s=10.0)
+            assert system is not None and await system.is_connected()
+            tel, action, offboard = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
+            battery = await wait_for(tel.subscribe_battery, lambda b: b.remaining_percent == b.remaining_percent, 5)
+            assert battery.remaining_percent > 90 and battery.voltage_v > 10
+            imu = await wait_for(tel.subscribe_imu, lambda i: i.timestamp_us > 0, 5)
+            assert imu.acceleration_frd.down_m_s2 == pytest.approx(-9.8, abs=0.5)
+            await wait_for(tel.subscribe_landed_state, lambda s: s == LandedState.ON_GROUND, 5)
+            await action.set_takeoff_altitude(2.5)
+            assert await action.get_takeoff_altitude() == pytest.approx(2.5)
+            await action.arm()
+            await wait_for(tel.subscribe_armed, bool, 3)
+            await action.takeoff()
+            await wait_for(tel.subscribe_flight_mode, lambda m: m == FlightMode.HOLD, 15)
+            pv = await wait_for(tel.subscribe_position_velocity_ned, lambda p: p.position.down_m < -2.4, 10)
+            await offboard.set_position_ned(PositionNedYaw(1.0, 0.5, -2.0, 0.0))
+            await offboard.start()
+            await wait_for(tel.subscribe_flight_mode, lambda m: m == FlightMode.OFFBOARD, 3)
+            await asyncio.sleep(7.0)
+            pv = await wait_for(tel.subscribe_position_velocity_ned, lambda p: True, 2)
+            assert (pv.position.north_m, pv.position.east_m, pv.position.down_m) == pytest.approx((1.0, 0.5, -2.0), abs=0.1)
+            await offboard.set_velocity_ned(VelocityNedYaw(0.0, -0.5, 0.0, 0.0))
+            await asyncio.sleep(2.0)
+            pv = await wait_for(tel.subscribe_position_velocity_ned, lambda p: True, 2)
+            assert pv.velocity.east_m_s == pytest.approx(-0.5, abs=0.1)
+            await offboard.stop()
+            await action.return_to_launch()
+            await wait_for(tel.subscribe_flight_mode, lambda m: m == FlightMode.RETURN_TO_LAUNCH, 3)
+            await wait_for(tel.subscribe_armed, lambda a: not a, 40)
+            pv = await wait_for(tel.subscribe_position_velocity_ned, lambda p: True, 2)
+            assert abs(pv.position.north_m) < 0.2 and abs(pv.position.east_m) < 0.2
+            # land from a hover, too
+            await action.arm()
+            await action.takeoff()
+            await wait_for(tel.subscribe_in_air, bool, 10)
+            await action.land()
+            await wait_for(tel.subscribe_landed_state, lambda s: s == LandedState.ON_GROUND, 20)
+
+    asyncio.run(fly())
+
+
+def test_classic_grpc_mavsdk_sees_a_px4_quadrotor(vehicle):
+    from mavsdk_grpc import System
+
+    async def look():
+        drone = System(port=50061)
+        await drone.connect(system_address=f"udpin://127.0.0.1:{vehicle.gcs_remote}")
+        async for state in drone.core.connection_state():
+            if state.is_connected:
+                break
+        mode = await asyncio.wait_for(drone.telemetry.flight_mode().__anext__(), 5)
+        armed = await asyncio.wait_for(drone.telemetry.armed().__anext__(), 5)
+        battery = await asyncio.wait_for(drone.telemetry.battery().__anext__(), 5)
+        drone._stop_mavsdk_server()
+        return mode, armed, battery
+
+    mode, armed, battery = asyncio.run(look())
+    assert str(mode) == "HOLD" and armed is False and battery.remaining_percent > 0
+
+
+def test_mavproxy_detects_the_vehicle_and_its_mode(vehicle, tmp_path):
+    out = subprocess.Popen([sys.executable, "-m", "MAVProxy.mavproxy", f"--master=udpin:127.0.0.1:{vehicle.gcs_remote}",
+                            "--non-interactive", f"--state-basedir={tmp_path}"],
+                           stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        text = out.communicate(timeout=8)[0]
+    except subprocess.TimeoutExpired:
+        out.terminate()
+        text = out.communicate(timeout=10)[0]
+    assert "Detected vehicle 1:1" in text and "Mode LOITER" in text
+    assert "fence breach" not in text
