@@ -282,12 +282,14 @@ class AutopilotNode:
                  mavlink.MAV_BATTERY_CHARGE_STATE_EMERGENCY: "emergency", mavlink.MAV_BATTERY_CHARGE_STATE_OK: "ok"}
         self.status_text(4, f"Battery {names[state]}: {fraction * 100:.0f}% remaining")
         c = self.commander
-        if not c.armed or c.landed == c.landed.ON_GROUND or int(self.params["COM_LOW_BAT_ACT"]) == 0:
+        action = int(self.params["COM_LOW_BAT_ACT"])  # PX4: 0 warn, 2 Land at critical, 3 Return, then Land
+        if not c.armed or c.landed == c.landed.ON_GROUND or action == 0:
             return
+        now_s = self.hal.time_us() * 1e-6
         if state == mavlink.MAV_BATTERY_CHARGE_STATE_CRITICAL and c.mode not in (Px4Mode.RTL, Px4Mode.LAND):
-            c.set_mode(self.hal.time_us() * 1e-6, Px4Mode.RTL)
+            c.set_mode(now_s, Px4Mode.LAND if action == 2 else Px4Mode.RTL)
         elif state == mavlink.MAV_BATTERY_CHARGE_STATE_EMERGENCY and c.mode != Px4Mode.LAND:
-            c.set_mode(self.hal.time_us() * 1e-6, Px4Mode.LAND)
+            c.set_mode(now_s, Px4Mode.LAND)
 
     def _stream(self, now_us: int) -> None:
         for state in self.links:

@@ -39,7 +39,7 @@ SPECS = [
     ParamSpec("BAT_LOW_THR", 0.15, minimum=0.12, maximum=0.5),
     ParamSpec("BAT_CRIT_THR", 0.07, minimum=0.05, maximum=0.25),
     ParamSpec("BAT_EMERGEN_THR", 0.05, minimum=0.03, maximum=0.25),
-    ParamSpec("COM_LOW_BAT_ACT", 3, INT32, 0, 3),  # 0 warn, 1 Return at critical, 2 Land at critical, 3 Return then Land
+    ParamSpec("COM_LOW_BAT_ACT", 3, INT32, 0, 3),  # 0 warn only, 2 Land at critical, 3 Return at critical + Land at emergency
     ParamSpec("MPC_XY_P", _GAINS.pos_p[0], minimum=0.0, maximum=5.0),
     ParamSpec("MPC_Z_P", _GAINS.pos_p[2], minimum=0.0, maximum=5.0),
     ParamSpec("MPC_XY_VEL_P_ACC", _GAINS.vel_p[0], minimum=0.0, maximum=15.0),
