@@ -68,6 +68,7 @@ def fit_rigid_2d(contacts_rho: np.ndarray, refs_w: np.ndarray, weights: np.ndarr
 
 class WallEstimator(Protocol):
     name: str
+    registration_dots: int  # extra dots painted before the drawing, far apart along the wall
 
     def estimate(self) -> RigidEstimate: ...
 
@@ -79,11 +80,16 @@ class WallEstimator(Protocol):
         """psi_r in R_rho (counter-clockwise about z)."""
         ...
 
+    def approach_direction_rho(self) -> np.ndarray:
+        """Unit vector the drone flies along, from the waiting point into the wall."""
+        ...
+
 
 class NoEstimator:
     """Eq. (2) with the operator's nominal placement only."""
 
     name = "none"
+    registration_dots = 1
 
     def __init__(self, initial: RigidEstimate):
         self._estimate = initial
@@ -102,6 +108,9 @@ class NoEstimator:
 
     def yaw_reference_rad(self) -> float:
         return -self.estimate().gamma_rad
+
+    def approach_direction_rho(self) -> np.ndarray:
+        return np.array([0.0, 1.0, 0.0])  # +y_rho, as the paper (section 3.2)
 
 
 class PaperEstimator(NoEstimator):
@@ -127,7 +136,57 @@ class PaperEstimator(NoEstimator):
         return self._estimate
 
 
-ESTIMATORS = {cls.name: cls for cls in (NoEstimator, PaperEstimator)}
+class WallPlaneEstimator(NoEstimator):
+    """``best``: use each contact only for what it observes.
+
+    A contact on a flat wall tells where the wall's plane is, nothing about
+    where along the wall the drone is.  Eq. (3) pairs each contact with the
+    reference it aimed at, so the first contacts' along-wall miss (about
+    d tan gamma, flown before any estimate) becomes a permanent bias of
+    delta_x (README, Results).  Here:
+
+    * gamma and delta_y come from a total-least-squares line through the
+      contact points in R_rho: the line's normal is R(gamma)^T y_w, its offset
+      is -(delta_y + lever arm), the lever arm (pad ahead of the centre of
+      gravity) is absorbed since every contact has the same one;
+    * delta_x keeps the operator's nominal value: it is unobservable from
+      contacts on a flat wall, and the nominal is its best estimate;
+    * two registration dots, one beyond each end of the drawing, so the first
+      drawing dot is already aimed with a two-contact estimate;
+    * the approach follows the estimated wall normal, so a residual error of
+      the wall's depth does not turn into an along-wall shift.
+    """
+
+    name = "best"
+    registration_dots = 2
+
+    def __init__(self, initial: RigidEstimate):
+        super().__init__(initial)
+        self._contacts: list[np.ndarray] = []
+
+    def add_contact(self, ref_w: np.ndarray, contact_rho: np.ndarray) -> RigidEstimate:
+        self._contacts.append(np.asarray(contact_rho, float)[:2])
+        pts = np.array(self._contacts)
+        gamma = self._estimate.gamma_rad
+        if len(pts) >= 2:
+            centred = pts - pts.mean(axis=0)
+            _, _, vt = np.linalg.svd(centred, full_matrices=False)
+            normal = np.array([-vt[0, 1], vt[0, 0]])  # perpendicular to the principal direction
+            if normal[1] < 0:
+                normal = -normal  # into the wall: +y_rho side
+            gamma = math.atan2(normal[0], normal[1])
+        normal = np.array([math.sin(gamma), math.cos(gamma)])
+        delta_y = -float(np.mean(pts @ normal))
+        delta = np.array([self._estimate.delta_w[0], delta_y, self._estimate.delta_w[2]])
+        self._estimate = RigidEstimate(delta, gamma, len(pts))
+        return self._estimate
+
+    def approach_direction_rho(self) -> np.ndarray:
+        g = self._estimate.gamma_rad
+        return np.array([math.sin(g), math.cos(g), 0.0])
+
+
+ESTIMATORS = {cls.name: cls for cls in (NoEstimator, PaperEstimator, WallPlaneEstimator)}
 
 
 def make_estimator(name: str, initial: RigidEstimate) -> WallEstimator:

@@ -85,7 +85,7 @@ class MissionComputer:
         elif kind.startswith("MISSION_") and getattr(msg, "target_component", None) == MISSION_COMPUTER_COMPID:
             self.receiver.handle(msg)
             if self.receiver.dots is not None and not self.mission.running and not self.receiver.locked:
-                self.mission.load(build_plan(self.receiver.dots))
+                self.mission.load(build_plan(self.receiver.dots, self.mission.estimator.registration_dots))
         elif kind == "COMMAND_LONG" and msg.target_component == MISSION_COMPUTER_COMPID:
             self._command(msg)
         return None

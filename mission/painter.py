@@ -170,8 +170,9 @@ class PaintMission:
             self._enter(Phase.APPROACH, now_s)
 
     def _tick_approach(self, now_s: float) -> None:
-        expected = self._target()[1]
-        if self.vehicle.position_rho_m[1] > expected + self.config.approach_overshoot_m:
+        direction = self.estimator.approach_direction_rho()
+        travelled = (self.vehicle.position_rho_m - self._waiting_point()) @ direction
+        if travelled > self.config.standoff_m + self.config.approach_overshoot_m:
             self.detector.disarm()
             self._fail(now_s, f"no contact for dot {self.current}")
 
@@ -191,7 +192,7 @@ class PaintMission:
         return self.estimator.target_rho(self.plan[self.current].ref_w)
 
     def _waiting_point(self) -> np.ndarray:
-        return self._target() - np.array([0.0, self.config.standoff_m, 0.0])
+        return self._target() - self.config.standoff_m * self.estimator.approach_direction_rho()
 
     def _arrived(self, now_s: float, point: np.ndarray) -> bool:
         v, c = self.vehicle, self.config
@@ -228,7 +229,7 @@ class PaintMission:
         self._publish_estimate(estimate, time_s)
         if dot.item_seq is not None:
             self.events.append(("reached", dot.item_seq))
-        self._hold = contact - np.array([0.0, self.config.retreat_distance_m, 0.0])
+        self._hold = contact - self.config.retreat_distance_m * self.estimator.approach_direction_rho()
         self._enter(Phase.RETREAT, time_s)
 
     def _publish_estimate(self, e: RigidEstimate, time_s: float) -> None:
@@ -240,11 +241,13 @@ class PaintMission:
         if self.phase == Phase.GOTO:
             return Setpoint(psi, position_rho_m=self._waiting_point())
         if self.phase == Phase.APPROACH:
+            # Along the approach direction at the approach speed; across it, back onto the line
+            # through the waiting point (a P loop on the cross-track error).
             c, pos = self.config, self.vehicle.position_rho_m
-            target = self._waiting_point()
-            vel = np.array([c.hold_gain_per_s * (target[0] - pos[0]), c.approach_speed_mps,
-                            c.hold_gain_per_s * (target[2] - pos[2])])
-            return Setpoint(psi, velocity_rho_mps=vel)
+            direction = self.estimator.approach_direction_rho()
+            offset = self._waiting_point() - pos
+            cross = offset - (offset @ direction) * direction
+            return Setpoint(psi, velocity_rho_mps=c.approach_speed_mps * direction + c.hold_gain_per_s * cross)
         if self.phase in (Phase.RETREAT, Phase.OFFBOARD):
             return Setpoint(self.vehicle.psi_rad if self.phase == Phase.OFFBOARD else psi, position_rho_m=self._hold)
         return Setpoint(self.vehicle.psi_rad, position_rho_m=self.vehicle.position_rho_m.copy())

@@ -18,20 +18,22 @@ class PlannedDot:
     item_seq: int | None  # the dot's index in the uploaded drawing (None: registration)
 
 
-def registration_dot(drawing: list[Dot]) -> Dot:
-    """Far from the first dot (top right): beyond the drawing's left edge, same height.
+def registration_dots(drawing: list[Dot], count: int) -> list[Dot]:
+    """Far from the first dot (top right): beyond the drawing's left edge, same height;
+    a second one, if asked, beyond the right edge (next to the first dot).
 
     The flat-wall fit is 2-D (x, y), so what makes the first estimate good is
-    distance *along* the wall from the first drawing dot.
+    distance *along* the wall between contacts.
     """
     first = drawing[paint_order(drawing)[0]]
-    left = min(d.x_m for d in drawing)
-    return Dot(left - REGISTRATION_MARGIN_M, first.z_m)
+    left = min(d.x_m for d in drawing) - REGISTRATION_MARGIN_M
+    right = max(d.x_m for d in drawing) + REGISTRATION_MARGIN_M
+    return [Dot(left, first.z_m), Dot(right, first.z_m)][:count]
 
 
-def build_plan(drawing: list[Dot]) -> list[PlannedDot]:
-    reg = registration_dot(drawing)
-    plan = [PlannedDot(0, "registration", np.array([reg.x_m, 0.0, reg.z_m]), None)]
+def build_plan(drawing: list[Dot], registrations: int = 1) -> list[PlannedDot]:
+    plan = [PlannedDot(i, "registration", np.array([reg.x_m, 0.0, reg.z_m]), None)
+            for i, reg in enumerate(registration_dots(drawing, registrations))]
     for seq in paint_order(drawing):
         dot = drawing[seq]
         plan.append(PlannedDot(len(plan), "drawing", np.array([dot.x_m, 0.0, dot.z_m]), seq))

@@ -88,3 +88,21 @@ def test_first_contact_keeps_the_initial_guess_and_none_never_moves():
     assert none.target_rho(np.array([1.0, 0.0, 1.0])) == pytest.approx([1.0, 1.1, 0.96])
     with pytest.raises(ValueError, match="unknown estimator"):
         make_estimator("magic", NOMINAL)
+
+
+@pytest.mark.parametrize("gamma_deg", [-15, 0, 10])
+def test_best_fits_the_wall_plane_and_keeps_the_unobservable_offset(gamma_deg):
+    from mission.estimators import WallPlaneEstimator
+    g, delta, lever = math.radians(gamma_deg), np.array([0.12, -1.05, 0.04]), 0.3
+    est = WallPlaneEstimator(NOMINAL)
+    assert est.registration_dots == 2
+    for x_w in (-2.0, 2.0, 0.3, -0.8):
+        # the drone's centre one lever arm in front of the wall, anywhere along it
+        centre_w = np.array([x_w + RNG.normal(0, 0.2), -lever, 1.0])
+        contact = frames.wall_to_rho(centre_w, delta, g) + RNG.normal(0, 0.002, 3)
+        e = est.add_contact(np.array([x_w, 0.0, 1.0]), contact)
+    assert e.gamma_rad == pytest.approx(g, abs=math.radians(0.2))
+    assert e.delta_w[1] == pytest.approx(delta[1] + lever, abs=0.005)
+    assert e.delta_w[0] == NOMINAL.delta_w[0]  # along the wall: nothing observed, the prior stays
+    normal_w = frames.rot_z(g) @ est.approach_direction_rho()
+    assert normal_w == pytest.approx([0.0, 1.0, 0.0], abs=0.005)

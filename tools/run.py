@@ -33,7 +33,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--gamma", type=float, default=10.0, help="true placement angle error, degrees")
     p.add_argument("--delta-x", type=float, default=0.0, help="true placement offset x in R_w, m")
     p.add_argument("--delta-y", type=float, default=-1.1, help="true placement offset y in R_w, m")
-    p.add_argument("--estimator", default="paper", choices=["none", "paper"])
+    p.add_argument("--estimator", default="paper", choices=["none", "paper", "best"])
     p.add_argument("--localization", default="gt", choices=["gt"], help="position source (gt: ground truth)")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--drawing", default=str(default_drawing_path()), help="drawing CSV (x_m,z_m)")
