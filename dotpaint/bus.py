@@ -89,6 +89,7 @@ class MissionStatus:
     current_dot: int | None
     time_s: float
     message: str = ""
+    sortie: int = 0  # take-offs so far (battery sorties)
 
 
 @dataclass

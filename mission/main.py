@@ -16,6 +16,7 @@ import math
 import select
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import zenoh
@@ -26,6 +27,7 @@ from dotpaint.px4 import API_REMOTE_PORT, MISSION_COMPUTER_COMPID, TYPE_MASK_POS
 from mission.commands import CommandSender
 from mission.drawing_upload import DrawingReceiver
 from mission.estimators import ESTIMATORS, RigidEstimate, make_estimator
+from mission.journal import Journal
 from mission.link import VehicleLink, mavlink
 from mission.painter import PainterConfig, PaintMission, Setpoint
 from mission.plan import build_plan
@@ -46,12 +48,17 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--standoff", type=float, default=PainterConfig.standoff_m, help="Delta, m")
     p.add_argument("--approach-speed", type=float, default=PainterConfig.approach_speed_mps, help="m/s")
     p.add_argument("--lockstep", action="store_true", help="tick on the simulator's frame marks")
+    p.add_argument("--journal", type=Path, help="durable mission state (JSON lines); resumed from if it exists")
+    p.add_argument("--return-battery", type=float, default=PainterConfig.return_battery_fraction,
+                   help="go home for a fresh battery below this state of charge (0..1), between dots")
     p.add_argument("--zenoh-port", type=int, default=7447, help="zenoh listen port on 127.0.0.1")
     p.add_argument("--vehicle", default="v0", help="zenoh namespace")
     p.add_argument("--exit-when-done", action="store_true", help="exit once the mission completed or failed")
     args = p.parse_args(argv)
     if args.standoff <= 0 or args.approach_speed <= 0:
         p.error("--standoff and --approach-speed must be > 0")
+    if not 0.0 <= args.return_battery < 1.0:
+        p.error("--return-battery must be within 0..1")
     return args
 
 
@@ -63,10 +70,16 @@ class MissionComputer:
         self.publisher = StatePublisher(session, args.vehicle)
         self.commands = CommandSender(self.link.send, self.link.mav)
         initial = RigidEstimate(np.array([0.0, -args.nominal_distance, args.home_height]), 0.0, 0)
-        config = PainterConfig(standoff_m=args.standoff, approach_speed_mps=args.approach_speed)
+        config = PainterConfig(standoff_m=args.standoff, approach_speed_mps=args.approach_speed,
+                               return_battery_fraction=args.return_battery)
+        self.journal = Journal(args.journal) if args.journal else None
+        saved = self.journal.load() if self.journal else None
         self.mission = PaintMission(config, make_estimator(args.estimator, initial), self.commands,
-                                    self.publisher, self.vehicle)
+                                    self.publisher, self.vehicle, self.journal)
         self.receiver = DrawingReceiver(self.link.send, self.link.mav)
+        if saved is not None:
+            self.receiver.locked = True
+            self.mission.resume(saved, 0.0)
         self.stop = False
         self._last_heartbeat_wall = 0.0
         self._last_heartbeat_vehicle = -math.inf
@@ -159,12 +172,18 @@ class MissionComputer:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     with zenoh.open(bus.loopback_config(listen_port=args.zenoh_port)) as session:
-        computer = MissionComputer(args, session)
+        try:
+            computer = MissionComputer(args, session)
+        except ValueError as exc:  # a corrupt journal: refuse to guess
+            print(f"dotpaint mission: error: {exc}", file=sys.stderr)
+            return 2
         stop_on_signals(computer)
         try:
             return computer.run()
         finally:
             computer.link.close()
+            if computer.journal is not None:
+                computer.journal.close()
 
 
 if __name__ == "__main__":

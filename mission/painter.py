@@ -21,6 +21,7 @@ from dotpaint.px4 import Px4Mode
 from mission.commands import CommandSender
 from mission.contact import ContactDetector
 from mission.estimators import RigidEstimate, WallEstimator
+from mission.journal import Journal, JournalState
 from mission.plan import PlannedDot
 from mission.vehicle_state import LANDED_IN_AIR, LANDED_ON_GROUND, VehicleState, yaw_error_rad
 
@@ -38,6 +39,8 @@ class PainterConfig:
     approach_overshoot_m: float = 0.8  # give up if this far past the expected contact
     imu_interval_us: int = 4000  # HIGHRES_IMU requested at 250 Hz
     position_interval_us: int = 20000
+    return_battery_fraction: float = 0.25  # go home for a fresh pack below this, between dots
+    full_battery_fraction: float = 0.95  # a swapped pack
 
 
 class Phase(enum.Enum):
@@ -50,6 +53,8 @@ class Phase(enum.Enum):
     GOTO = "painting"
     APPROACH = "approach"
     RETREAT = "retreat"
+    SORTIE_END = "battery_return"  # going home for a fresh pack
+    SWAP = "battery_swap"  # on the pad, waiting for the crew
     RETURN = "returning"
     COMPLETE = "complete"
     FAILED = "failed"
@@ -66,8 +71,11 @@ class Setpoint:
 
 class PaintMission:
     def __init__(self, config: PainterConfig, estimator: WallEstimator, commands: CommandSender,
-                 publisher, vehicle: VehicleState):
+                 publisher, vehicle: VehicleState, journal: Journal | None = None, on_new_sortie=lambda: None):
         self.config = config
+        self.journal = journal
+        self.on_new_sortie = on_new_sortie  # e.g. the localiser's reset: R_rho restarts at take-off
+        self.sortie = 0
         self.estimator = estimator
         self.commands = commands
         self.publisher = publisher
@@ -94,9 +102,26 @@ class PaintMission:
         self._publish_estimate(self.estimator.estimate(), 0.0)
         self._enter(Phase.READY, 0.0)
 
+    def resume(self, saved: JournalState, now_s: float) -> None:
+        """Continue a journaled mission: estimator re-fed in painting order, first unpainted dot next."""
+        self.plan = [PlannedDot(d.index, d.kind, np.array(d.ref_w), seq) for d, seq in zip(saved.dots, saved.item_seqs)]
+        self.states = saved.dots
+        for index in saved.painted_order:
+            self.estimator.add_contact(self.plan[index].ref_w, np.array(self.states[index].contact_rho))
+        self.sortie = saved.sortie
+        self._refresh_targets(0)
+        for s in self.states:
+            self.publisher.dot(s)
+        self._publish_estimate(self.estimator.estimate(), now_s)
+        self.current = next((s.index for s in self.states if not s.painted), len(self.states))
+        self.message = f"resumed from journal at dot {self.current}"
+        self._enter(Phase.CONFIGURE, now_s)
+
     def start(self, now_s: float) -> bool:
         if self.phase != Phase.READY:
             return False
+        if self.journal is not None:
+            self.journal.write_plan(self.states, [d.item_seq for d in self.plan])
         self._enter(Phase.CONFIGURE, now_s)
         return True
 
@@ -127,20 +152,32 @@ class PaintMission:
         pending = self.commands.pending
         if pending is not None and pending.command == cmd and pending.result is None:
             return
+        if not self.vehicle.heartbeat_seen or self.vehicle.landed_state == 0:
+            return  # armed? flying? not known yet (a resumed mission decides on it)
         requests = [(mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, self.config.imu_interval_us),
                     (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, self.config.position_interval_us)]
         if self._config_step < len(requests):
             self.commands.send(now_s, cmd, *requests[self._config_step])
             self._config_step += 1
+        elif self.vehicle.armed and self.vehicle.landed_state == LANDED_IN_AIR:
+            self._hold = self.vehicle.position_rho_m.copy()  # resumed in flight: take over where it hovers
+            self.commands.pending = None
+            self._enter(Phase.OFFBOARD, now_s)
         else:
-            self._enter(Phase.ARM, now_s)
-            self.commands.send(now_s, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+            self._arm(now_s)
+
+    def _arm(self, now_s: float) -> None:
+        self._enter(Phase.ARM, now_s)
+        self.commands.send(now_s, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
 
     def _tick_arm(self, now_s: float) -> None:
         cmd = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
         if self.commands.failed(cmd):
             self._fail(now_s, "arming refused")
         elif self.commands.accepted(cmd) and self.vehicle.armed:
+            self.sortie += 1
+            if self.journal is not None:
+                self.journal.write_sortie(self.sortie)
             self._enter(Phase.TAKEOFF, now_s)
             self.commands.send(now_s, mavlink.MAV_CMD_NAV_TAKEOFF, *([math.nan] * 7))
 
@@ -165,11 +202,15 @@ class PaintMission:
             self._next_dot(now_s, first=True)
 
     def _tick_goto(self, now_s: float) -> None:
+        if self._interrupted(now_s):
+            return
         if self._arrived(now_s, self._waiting_point()):
             self.detector.arm()
             self._enter(Phase.APPROACH, now_s)
 
     def _tick_approach(self, now_s: float) -> None:
+        if self._interrupted(now_s):
+            return
         direction = self.estimator.approach_direction_rho()
         travelled = (self.vehicle.position_rho_m - self._waiting_point()) @ direction
         if travelled > self.config.standoff_m + self.config.approach_overshoot_m:
@@ -177,8 +218,34 @@ class PaintMission:
             self._fail(now_s, f"no contact for dot {self.current}")
 
     def _tick_retreat(self, now_s: float) -> None:
+        if self._interrupted(now_s):
+            return
         if np.linalg.norm(self.vehicle.position_rho_m - self._hold) < 0.1:
             self._next_dot(now_s)
+
+    def _tick_sortie_end(self, now_s: float) -> None:
+        if not self.vehicle.armed and self.vehicle.landed_state == LANDED_ON_GROUND and now_s - self._since_s > 1.0:
+            self._enter(Phase.SWAP, now_s)
+
+    def _tick_swap(self, now_s: float) -> None:
+        if self.vehicle.battery_fraction >= self.config.full_battery_fraction:
+            self.on_new_sortie()
+            self._arm(now_s)
+
+    def _interrupted(self, now_s: float) -> bool:
+        """The autopilot left OFFBOARD by itself (battery failsafe, setpoint loss): follow it."""
+        mode = self.vehicle.mode
+        if mode == Px4Mode.OFFBOARD or now_s - self._since_s < 1.0:
+            return False
+        self.detector.disarm()
+        self.commands.pending = None  # whatever was acknowledged before does not hold any more
+        if mode in (Px4Mode.RTL, Px4Mode.LAND):
+            self.message = f"autopilot {mode.name} during dot {self.current}: resuming after a battery swap"
+            self._enter(Phase.SORTIE_END, now_s)
+        else:
+            self._hold = self.vehicle.position_rho_m.copy()
+            self._enter(Phase.OFFBOARD, now_s)
+        return True
 
     def _tick_return(self, now_s: float) -> None:
         cmd = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
@@ -212,6 +279,10 @@ class PaintMission:
             self._enter(Phase.RETURN, now_s)
             self.commands.send(now_s, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH)
             return
+        if self.vehicle.battery_fraction < self.config.return_battery_fraction:
+            self._enter(Phase.SORTIE_END, now_s)
+            self.commands.send(now_s, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+            return
         self._settled_since = None
         self._enter(Phase.GOTO, now_s)
 
@@ -222,15 +293,22 @@ class PaintMission:
         state.painted = True
         state.contact_rho = contact.tolist()
         state.contact_time_s = time_s
+        state.sortie = self.sortie
+        if self.journal is not None:
+            self.journal.write_dot(state)  # before this frame is answered
         estimate = self.estimator.add_contact(dot.ref_w, contact)
-        for s, d in zip(self.states[self.current + 1:], self.plan[self.current + 1:]):
-            s.target_rho = self.estimator.target_rho(d.ref_w).tolist()
+        self._refresh_targets(self.current + 1)
         self.publisher.dot(state)
         self._publish_estimate(estimate, time_s)
         if dot.item_seq is not None:
             self.events.append(("reached", dot.item_seq))
         self._hold = contact - self.config.retreat_distance_m * self.estimator.approach_direction_rho()
         self._enter(Phase.RETREAT, time_s)
+
+    def _refresh_targets(self, first: int) -> None:
+        for s, d in zip(self.states[first:], self.plan[first:]):
+            if not s.painted:
+                s.target_rho = self.estimator.target_rho(d.ref_w).tolist()
 
     def _publish_estimate(self, e: RigidEstimate, time_s: float) -> None:
         self.publisher.wall_estimate(bus.WallEstimate(float(e.delta_w[0]), float(e.delta_w[1]),
@@ -267,4 +345,4 @@ class PaintMission:
         painted = sum(1 for s in self.states if s.painted)
         current = self.current if self.phase in (Phase.GOTO, Phase.APPROACH, Phase.RETREAT) else None
         self.publisher.mission_status(bus.MissionStatus(self.phase.value, len(self.plan), painted, current, now_s,
-                                                        self.message))
+                                                        self.message, self.sortie))

@@ -37,6 +37,7 @@ from sim_bridge.vehicle import SimVehicle
 CONTROL_DT_S = 0.004  # 250 Hz control loop and IMU
 FRAME_TICKS = 5  # 20 ms lockstep frame
 LOCKSTEP_RESEND_S = 0.5
+SWAP_BELOW_FRACTION = 0.9  # the crew only swaps a pack that has been used
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -61,6 +62,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--tlog", type=Path, help="MAVLink telemetry log (.tlog) of every link")
     p.add_argument("--battery-capacity", type=float, default=BatteryParams.capacity_mah, help="pack capacity, mAh")
     p.add_argument("--battery-start", type=float, default=1.0, help="state of charge at start, 0..1")
+    p.add_argument("--swap-time", type=float, default=30.0,
+                   help="simulated seconds the ground crew needs to swap the battery (and refill paint) once the "
+                        "drone is disarmed on the home pad; < 0: never")
     args = p.parse_args(argv)
     if args.speed <= 0:
         p.error("--speed must be > 0")
@@ -116,6 +120,7 @@ class SimRunner:
         self.stop = False
         self._ack_ms = -1
         self._api_queue: collections.deque = collections.deque()
+        self._idle_since_s: float | None = None
         self.node.message_hooks.append(self._on_message)
         session.declare_queryable(bus.paint_all_key(args.vehicle), self._on_paint_query)
 
@@ -132,7 +137,22 @@ class SimRunner:
     def _mark_payload(mark) -> bus.PaintMark:
         return bus.PaintMark(mark.mark, [float(v) for v in mark.pos_w], float(mark.time_s), mark.surface)
 
+    def _ground_crew(self) -> None:
+        """Swap the battery when the drone has sat disarmed on its pad for --swap-time."""
+        v, c = self.vehicle, self.node.commander
+        waiting = (not c.armed and v.battery.remaining_fraction() < SWAP_BELOW_FRACTION and v.on_home_pad()
+                   and self.args.swap_time >= 0)
+        if not waiting:
+            self._idle_since_s = None
+        elif self._idle_since_s is None:
+            self._idle_since_s = v.time_s()
+        elif v.time_s() - self._idle_since_s >= self.args.swap_time:
+            v.battery.swap()
+            self._idle_since_s = None
+            self.node.status_text(6, "Battery swapped, paint refilled")
+
     def frame(self) -> None:
+        self._ground_crew()
         if self.args.lockstep:
             self._dispatch_link("gcs")  # the API link is applied in wait_for_mission
         else:

@@ -104,5 +104,7 @@ class SimVehicle:
         accel, gyro = self.imu_model.measure(s[self._accel_adr:self._accel_adr + 3], s[self._gyro_adr:self._gyro_adr + 3])
         return ImuSample(self.time_us(), frames.flu_to_frd(accel), frames.flu_to_frd(gyro))
 
-    def true_position_w(self) -> np.ndarray:
-        return self.data.xpos[self._body].copy()
+    def on_home_pad(self, radius_m: float = 0.3) -> bool:
+        """Ground truth, for the simulated ground crew: resting on the pad it started on."""
+        p = self.data.xpos[self._body]
+        return bool(np.linalg.norm(p[:2] - self.origin_w[:2]) < radius_m and p[2] < self.origin_w[2] + 0.05)

@@ -40,6 +40,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--instance", type=int, default=0, help="vehicle instance: shifts every port")
     p.add_argument("--out", default="runs/latest", help="result folder")
     p.add_argument("--timeout", type=float, default=3600.0, help="wall-clock limit, s")
+    p.add_argument("--battery-capacity", type=float, default=1000.0,
+                   help="pack capacity, mAh (1000: ~8 min sorties as the paper's, >= 2 for the 140 dots)")
+    p.add_argument("--swap-time", type=float, default=30.0, help="battery swap time on the pad, simulated s")
+    p.add_argument("--max-restarts", type=int, default=3, help="restart a dead mission computer this often")
     p.add_argument("--quiet", action="store_true")
     return p.parse_args(argv)
 
@@ -93,16 +97,20 @@ def main(argv: list[str] | None = None) -> int:
     ports = LinkPorts.for_instance(args.instance)
     mission_zport, sim_zport = bus.zenoh_ports(args.instance)
     vehicle = f"v{args.instance}"
+    journal = out / "journal.jsonl"
+    journal.unlink(missing_ok=True)  # a new run; a restarted mission computer resumes from it
+    mission_cmd = ["mission", "--lockstep", "--estimator", args.estimator, "--url", f"udpin:127.0.0.1:{ports.api_remote}",
+                   "--zenoh-port", str(mission_zport), "--vehicle", vehicle, "--journal", str(journal)]
     procs = [
         spawn(["sim_bridge", "--lockstep", "--scenario", args.scenario, "--gamma", str(args.gamma),
                "--delta-x", str(args.delta_x), "--delta-y", str(args.delta_y), "--seed", str(args.seed),
                "--instance", str(args.instance), "--zenoh-port", str(sim_zport), "--vehicle", vehicle,
-               "--state-dir", str(out / "vehicle"), "--tlog", str(out / "flight.tlog")],
+               "--state-dir", str(out / "vehicle"), "--tlog", str(out / "flight.tlog"),
+               "--battery-capacity", str(args.battery_capacity), "--swap-time", str(args.swap_time)],
               out / "sim.log"),
-        spawn(["mission", "--lockstep", "--estimator", args.estimator, "--url", f"udpin:127.0.0.1:{ports.api_remote}",
-               "--zenoh-port", str(mission_zport),
-               "--vehicle", vehicle], out / "mission.log"),
+        spawn(mission_cmd, out / "mission.log"),
     ]
+    restarts = 0
     progress = Progress(args.quiet)
     session = zenoh.open(bus.loopback_config(connect_ports=[mission_zport, sim_zport]))
     try:
@@ -114,7 +122,13 @@ def main(argv: list[str] | None = None) -> int:
             print(f"dotpaint run: ground station failed, see {out / 'gcs.log'}", file=sys.stderr)
             return 3
         wall_start = time.monotonic()
-        while not progress.done.wait(1.0):
+        while not progress.done.wait(0.5):
+            if procs[1].poll() is not None and restarts < args.max_restarts:
+                restarts += 1  # the journal makes this safe: no dot lost or painted twice
+                print(f"\ndotpaint run: mission computer exited ({procs[1].returncode}), restart {restarts}",
+                      file=sys.stderr)
+                procs[1] = spawn(mission_cmd, out / f"mission.restart{restarts}.log")
+                continue
             dead = [p for p in procs[:2] if p.poll() is not None]
             if dead or time.monotonic() - wall_start > args.timeout:
                 print(f"\ndotpaint run: {'a process died' if dead else 'timeout'}, see logs in {out}", file=sys.stderr)
@@ -138,12 +152,13 @@ def main(argv: list[str] | None = None) -> int:
         "real_time_factor": sim_time_s / wall_time_s if wall_time_s > 0 else math.nan,
         "scenario": args.scenario, "gamma_deg": args.gamma, "seed": args.seed, "estimator": args.estimator,
         "localization": args.localization, "phase": state.status.phase, "message": state.status.message,
+        "sorties": state.status.sortie, "mission_restarts": restarts,
     })
     results.plot_drawing(out / "drawing.png", score,
                          f"{args.scenario}, gamma={args.gamma:+g} deg, {args.estimator}+{args.localization}: "
                          f"RMSE {report['rmse_cm']:.2f} cm")
     if not args.quiet:
-        print(json.dumps({k: report[k] for k in ("rmse_cm", "dots_planned", "dots_painted", "stray_marks",
+        print(json.dumps({k: report[k] for k in ("rmse_cm", "dots_planned", "dots_painted", "stray_marks", "sorties",
                                                   "sim_time_s", "wall_time_s", "real_time_factor")}))
     return 0 if score.exactly_once and state.status.phase == "complete" else 1
 

@@ -1,0 +1,38 @@
+import pytest
+
+from dotpaint import bus
+from mission.journal import Journal
+
+
+def dots():
+    return [bus.DotState(0, "registration", [-2.0, 0, 1], [0, 0, 0]), bus.DotState(1, "drawing", [1.0, 0, 1], [0, 0, 0])]
+
+
+def test_round_trip_and_painting_order(tmp_path):
+    j = Journal(tmp_path / "j.jsonl")
+    j.write_plan(dots(), [None, 0])
+    j.write_sortie(1)
+    painted = bus.DotState(1, "drawing", [1.0, 0, 1], [0.9, 1.1, 0.96], True, [0.9, 0.8, 0.96], 12.5, 1)
+    j.write_dot(painted)
+    j.close()
+    state = Journal(tmp_path / "j.jsonl").load()
+    assert state.item_seqs == [None, 0] and state.sortie == 1
+    assert state.dots[1].painted and state.dots[1].contact_rho == [0.9, 0.8, 0.96]
+    assert state.painted_order == [1]
+
+
+def test_a_line_cut_by_a_kill_is_ignored_but_corruption_is_refused(tmp_path):
+    path = tmp_path / "j.jsonl"
+    j = Journal(path)
+    j.write_plan(dots(), [None, 0])
+    j.close()
+    with open(path, "a") as f:
+        f.write('{"type": "dot", "index": 1, "pai')  # no newline: the write never finished
+    assert not Journal(path).load().dots[1].painted
+    path.write_text(path.read_text() + '\n{"type": "sortie"\n')
+    with pytest.raises(ValueError, match=r"j.jsonl:\d+: corrupt journal line"):
+        Journal(path).load()
+
+
+def test_missing_journal_means_a_new_mission(tmp_path):
+    assert Journal(tmp_path / "none.jsonl").load() is None
