@@ -124,6 +124,12 @@ class UdpLink:
         """
         self._outbox.append(self._pack(msg))
 
+    def queue_raw(self, packed: bytes) -> None:
+        """Queue a message another component packed (a sensor sharing this link)."""
+        if self.tlog is not None:
+            self.tlog.write(packed)
+        self._outbox.append(packed)
+
     def _pack(self, msg: mavlink.MAVLink_message) -> bytes:
         packed = msg.pack(self.mav)
         if self.tlog is not None:

@@ -21,6 +21,8 @@ from autopilot.control import MulticopterController
 from autopilot.hal import AirframeParams, VehicleHal
 from autopilot.link import LinkConfig, TlogWriter, UdpLink
 from autopilot.params import BY_NAME, GAIN_PARAMS, SPECS, ParamStore, from_wire, wire_value
+from autopilot.vision_source import VisionPositionSource
+from dotpaint import frames
 from dotpaint.mission_protocol import MissionServer
 from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID, Px4Mode
 
@@ -64,8 +66,12 @@ class LinkState:
 
 class AutopilotNode:
     def __init__(self, hal: VehicleHal, airframe: AirframeParams, links: list[LinkConfig],
-                 params: ParamStore | None = None, tlog: TlogWriter | None = None):
+                 params: ParamStore | None = None, tlog: TlogWriter | None = None,
+                 vision: VisionPositionSource | None = None):
+        """``vision``: take position from external vision (ODOMETRY / VISION_POSITION_ESTIMATE)
+        instead of the HAL's pose; then the HAL's pose is never read."""
         self.hal = hal
+        self.vision = vision
         self.params = params or ParamStore()
         self.tlog = tlog
         self.links = [LinkState(UdpLink(c, tlog), c.streams_hz) for c in links]
@@ -80,6 +86,7 @@ class AutopilotNode:
                                       mission_exec.MAX_ITEMS, on_change=self._mission_changed)
         self.message_hooks: list[Callable[[UdpLink, mavlink.MAVLink_message], None]] = []
         self._last_tick_us: int | None = None
+        self.pose = self.vision.pose(0.0) if vision is not None else hal.read_pose()
         self._battery_state = mavlink.MAV_BATTERY_CHARGE_STATE_OK
 
     # -- I/O ---------------------------------------------------------------
@@ -155,6 +162,17 @@ class AutopilotNode:
             source.link.send(source.link.mav.timesync_encode(self.hal.time_us() * 1000, msg.ts1))
         elif kind == "SETUP_SIGNING":
             self._setup_signing(source, msg)
+        elif kind in ("ODOMETRY", "VISION_POSITION_ESTIMATE") and self.vision is not None:
+            self._on_vision(msg, now_s)
+
+    def _on_vision(self, msg: mavlink.MAVLink_message, now_s: float) -> None:
+        if msg.get_type() == "ODOMETRY":
+            if msg.frame_id not in (mavlink.MAV_FRAME_LOCAL_FRD, mavlink.MAV_FRAME_LOCAL_NED):
+                return
+            yaw = frames.yaw_of_rotmat(frames.quat_wxyz_to_rotmat(msg.q))
+            self.vision.on_vision(now_s, np.array([msg.x, msg.y, msg.z]), np.array([msg.vx, msg.vy, msg.vz]), yaw)
+        else:
+            self.vision.on_vision(now_s, np.array([msg.x, msg.y, msg.z]), np.full(3, np.nan), msg.yaw)
 
     def _param(self, source: LinkState, msg: mavlink.MAVLink_message) -> None:
         kind = msg.get_type()
@@ -223,7 +241,7 @@ class AutopilotNode:
         elif cmd == mavlink.MAV_CMD_DO_SET_HOME:
             result = FAILED if self.commander.armed else ACCEPTED
             if result == ACCEPTED and p[0] >= 0.5:
-                self.commander.home_ned = self.hal.read_pose().position_ned_m.copy()
+                self.commander.home_ned = self.pose.position_ned_m.copy()
         else:
             result = UNSUPPORTED
         return result
@@ -251,8 +269,13 @@ class AutopilotNode:
         now_us = self.hal.time_us()
         dt_s = 0.0 if self._last_tick_us is None else (now_us - self._last_tick_us) * 1e-6
         self._last_tick_us = now_us
-        pose = self.hal.read_pose()
         imu = self.hal.read_imu()
+        if self.vision is not None:
+            self.vision.on_imu(imu)
+            self.pose = self.vision.pose(now_us * 1e-6)
+        else:
+            self.pose = self.hal.read_pose()
+        pose = self.pose
         self._battery_failsafe()
         setpoint = self.commander.step(now_us * 1e-6, pose)
         if setpoint is None:
@@ -305,11 +328,11 @@ class AutopilotNode:
         if name == "HIGHRES_IMU":
             return telemetry.highres_imu(mav, self.hal.read_imu())
         if name == "ATTITUDE":
-            return telemetry.attitude(mav, self.hal.read_pose(), self.hal.read_imu())
+            return telemetry.attitude(mav, self.pose, self.hal.read_imu())
         if name == "ATTITUDE_QUATERNION":
-            return telemetry.attitude_quaternion(mav, self.hal.read_pose(), self.hal.read_imu())
+            return telemetry.attitude_quaternion(mav, self.pose, self.hal.read_imu())
         if name == "LOCAL_POSITION_NED":
-            return telemetry.local_position_ned(mav, self.hal.read_pose())
+            return telemetry.local_position_ned(mav, self.pose)
         if name == "EXTENDED_SYS_STATE":
             return telemetry.extended_sys_state(mav, c)
         if name == "SYS_STATUS":
@@ -321,7 +344,7 @@ class AutopilotNode:
         if name == "SYSTEM_TIME":
             return telemetry.system_time(mav, self.hal.time_us())
         if name == "GLOBAL_POSITION_INT":
-            return telemetry.global_position_int(mav, self.hal.read_pose(), c)
+            return telemetry.global_position_int(mav, self.pose, c)
         if name == "MISSION_CURRENT":
             return mav.mission_current_encode(min(c.mission_seq, max(0, len(c.mission_legs) - 1)))
         raise KeyError(name)

@@ -109,6 +109,7 @@ class PaintMark:
     pos_w: list[float]
     time_s: float
     surface: str
+    drone_rho: list[float] | None = None  # true centre of gravity in the odometry frame of that sortie
 
 
 def encode(obj: Any) -> str:

@@ -28,6 +28,7 @@ from mission.commands import CommandSender
 from mission.drawing_upload import DrawingReceiver
 from mission.estimators import ESTIMATORS, RigidEstimate, make_estimator
 from mission.journal import Journal
+from mission.localizer import VioLocalizer
 from mission.link import VehicleLink, mavlink
 from mission.painter import PainterConfig, PaintMission, Setpoint
 from mission.plan import build_plan
@@ -48,6 +49,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--standoff", type=float, default=PainterConfig.standoff_m, help="Delta, m")
     p.add_argument("--approach-speed", type=float, default=PainterConfig.approach_speed_mps, help="m/s")
     p.add_argument("--lockstep", action="store_true", help="tick on the simulator's frame marks")
+    p.add_argument("--localization", default="gt", choices=["gt", "vo"],
+                   help="gt: fly on the autopilot's LOCAL_POSITION_NED; vo: fuse HIGHRES_IMU and the tracker's "
+                        "ODOMETRY (compid 197) in our EKF and send the result to the autopilot as ODOMETRY")
     p.add_argument("--journal", type=Path, help="durable mission state (JSON lines); resumed from if it exists")
     p.add_argument("--return-battery", type=float, default=PainterConfig.return_battery_fraction,
                    help="go home for a fresh battery below this state of charge (0..1), between dots")
@@ -66,7 +70,9 @@ class MissionComputer:
     def __init__(self, args: argparse.Namespace, session: zenoh.Session):
         self.args = args
         self.link = VehicleLink(args.url)
-        self.vehicle = VehicleState()
+        self.vehicle = VehicleState(use_local_position=args.localization == "gt")
+        self.localizer = VioLocalizer() if args.localization == "vo" else None
+        self._vo_yaw_ned = 0.0
         self.publisher = StatePublisher(session, args.vehicle)
         self.commands = CommandSender(self.link.send, self.link.mav)
         initial = RigidEstimate(np.array([0.0, -args.nominal_distance, args.home_height]), 0.0, 0)
@@ -90,7 +96,14 @@ class MissionComputer:
         self.vehicle.update(msg)
         kind = msg.get_type()
         if kind == "HIGHRES_IMU":
+            if self.localizer is not None:
+                self._localize_imu(msg)
             self.mission.imu(msg.time_usec * 1e-6, msg.yacc)
+        elif kind == "ODOMETRY" and msg.get_srcComponent() == mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY:
+            if self.localizer is not None:
+                sigma = math.sqrt(msg.pose_covariance[0]) if msg.pose_covariance[0] > 0 else 0.01
+                self.localizer.vision(msg.time_usec * 1e-6, np.array([msg.x, msg.y, msg.z]), sigma, msg.reset_counter)
+                self._vo_yaw_ned = frames.yaw_of_rotmat(frames.quat_wxyz_to_rotmat(msg.q))
         elif kind == "COMMAND_ACK":
             self.commands.handle(msg)
         elif kind == "SYSTEM_TIME" and msg.get_srcComponent() == 1:
@@ -102,6 +115,27 @@ class MissionComputer:
         elif kind == "COMMAND_LONG" and msg.target_component == MISSION_COMPUTER_COMPID:
             self._command(msg)
         return None
+
+    def _localize_imu(self, msg) -> None:
+        t = msg.time_usec * 1e-6
+        self.localizer.imu(t, np.array([msg.xacc, msg.yacc, msg.zacc]), self.vehicle.r_ned_from_frd)
+        v = self.vehicle
+        v.position_rho_m = frames.ned_to_rho(self.localizer.position_ned)
+        v.velocity_rho_mps = frames.ned_to_rho(self.localizer.velocity_ned)
+        v.position_time_s = t
+
+    def _send_odometry(self, now_s: float) -> None:
+        """Our pose for the autopilot's position control (PX4: external vision, >= 30 Hz)."""
+        loc = self.localizer
+        if loc.reset_counter is None:
+            return  # nothing tracked yet: the autopilot must see no valid position
+        half = self._vo_yaw_ned / 2.0
+        q = [math.cos(half), 0.0, 0.0, math.sin(half)]
+        var = loc.position_sigma_m() ** 2
+        self.link.send(self.link.mav.odometry_encode(
+            int(round(now_s * 1e6)), mavlink.MAV_FRAME_LOCAL_FRD, mavlink.MAV_FRAME_BODY_FRD,
+            *map(float, loc.position_ned), q, *map(float, loc.velocity_ned), math.nan, math.nan, math.nan,
+            [var] + [0.0] * 20, [math.nan] + [0.0] * 20, loc.reset_counter, mavlink.MAV_ESTIMATOR_TYPE_VIO, 100))
 
     def _command(self, msg) -> None:
         if msg.command == mavlink.MAV_CMD_MISSION_START:
@@ -123,6 +157,8 @@ class MissionComputer:
         if now_s - self._last_heartbeat_vehicle >= HEARTBEAT_S:
             self._last_heartbeat_vehicle = now_s
             self._heartbeat()
+        if self.localizer is not None:
+            self._send_odometry(now_s)
         self._send_setpoint(now_s, setpoint)  # last: in lockstep it closes the frame
 
     def _send_setpoint(self, now_s: float, sp: Setpoint) -> None:

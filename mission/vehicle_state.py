@@ -25,6 +25,8 @@ class VehicleState:
     position_time_s: float = -1.0
     psi_rad: float = 0.0  # yaw in R_rho
     battery_fraction: float = 1.0
+    r_ned_from_frd: np.ndarray = field(default_factory=lambda: np.eye(3))  # the autopilot's attitude
+    use_local_position: bool = True  # False: the mission's own localiser sets position and velocity
 
     def update(self, msg) -> None:
         kind = msg.get_type()
@@ -32,13 +34,15 @@ class VehicleState:
             self.heartbeat_seen = True
             self.armed = bool(msg.base_mode & 128)
             self.mode = Px4Mode.from_custom_mode(msg.custom_mode)
-        elif kind == "LOCAL_POSITION_NED":
+        elif kind == "LOCAL_POSITION_NED" and self.use_local_position:
             self.position_rho_m = frames.ned_to_rho(np.array([msg.x, msg.y, msg.z]))
             self.velocity_rho_mps = frames.ned_to_rho(np.array([msg.vx, msg.vy, msg.vz]))
             self.position_time_s = msg.time_boot_ms * 1e-3
             self.time_s = max(self.time_s, self.position_time_s)
         elif kind == "ATTITUDE":
             self.psi_rad = frames.ned_yaw_to_psi(msg.yaw)
+        elif kind == "ATTITUDE_QUATERNION":
+            self.r_ned_from_frd = frames.quat_wxyz_to_rotmat([msg.q1, msg.q2, msg.q3, msg.q4])
         elif kind == "EXTENDED_SYS_STATE":
             self.landed_state = msg.landed_state
         elif kind == "BATTERY_STATUS" and msg.battery_remaining >= 0:

@@ -22,17 +22,21 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import zenoh
+from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.link import LinkConfig, TlogWriter, read_key_file
 from autopilot.node import GCS_STREAMS_HZ, AutopilotNode, default_links
 from autopilot.params import ParamStore
-from dotpaint import bus
+from autopilot.vision_source import VisionPositionSource
+from dotpaint import bus, frames
 from dotpaint.lifecycle import stop_on_signals
-from dotpaint.px4 import MISSION_COMPUTER_COMPID, LinkPorts
+from dotpaint.px4 import AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID, LinkPorts
 from sim_bridge import world
 from sim_bridge.battery import BatteryParams
 from sim_bridge.vehicle import SimVehicle
+from sim_bridge.vo import VisualOdometry, VoParams
 
 CONTROL_DT_S = 0.004  # 250 Hz control loop and IMU
 FRAME_TICKS = 5  # 20 ms lockstep frame
@@ -62,6 +66,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--tlog", type=Path, help="MAVLink telemetry log (.tlog) of every link")
     p.add_argument("--battery-capacity", type=float, default=BatteryParams.capacity_mah, help="pack capacity, mAh")
     p.add_argument("--battery-start", type=float, default=1.0, help="state of charge at start, 0..1")
+    p.add_argument("--localization", default="gt", choices=["gt", "vo"],
+                   help="gt: the autopilot's position is ground truth in R_rho (the paper's GT case); vo: the "
+                        "tracker model streams ODOMETRY (compid 197) and the autopilot flies on external vision")
+    p.add_argument("--placement-scatter", type=float, default=0.02,
+                   help="1-sigma error (m; and the same in degrees x 50) with which the crew re-places the drone "
+                        "on its pad after a swap")
     p.add_argument("--swap-time", type=float, default=30.0,
                    help="simulated seconds the ground crew needs to swap the battery (and refill paint) once the "
                         "drone is disarmed on the home pad; < 0: never")
@@ -105,7 +115,13 @@ class SimRunner:
         placement = world.Placement(args.delta_x, args.delta_y, math.radians(args.gamma))
         self.args = args
         battery = BatteryParams(capacity_mah=args.battery_capacity)
-        self.vehicle = SimVehicle(placement, seed=args.seed, battery=battery, walls=args.scenario != "open")
+        vo_mode = args.localization == "vo"
+        self.vehicle = SimVehicle(placement, seed=args.seed, battery=battery, walls=args.scenario != "open",
+                                  ground_truth_source=not vo_mode)
+        self.crew_rng = np.random.default_rng([args.seed, 2])
+        self.vo = VisualOdometry(VoParams(), np.random.default_rng([args.seed, 1])) if vo_mode else None
+        self._vo_mav = mavlink.MAVLink(None, srcSystem=AUTOPILOT_SYSID, srcComponent=mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY)
+        self._was_armed = False
         self.vehicle.battery.consumed_mah = (1.0 - args.battery_start) * args.battery_capacity
         tlog = None
         if args.tlog is not None:
@@ -113,7 +129,8 @@ class SimRunner:
             start_us = int(time.time() * 1e6)  # the log's timeline: wall clock at start + simulated time
             tlog = TlogWriter(open(args.tlog, "wb"), lambda: start_us + self.vehicle.time_us())
         params = ParamStore(args.state_dir / "params.json")
-        self.node = AutopilotNode(self.vehicle, world.AIRFRAME, args.links, params, tlog)
+        self.node = AutopilotNode(self.vehicle, world.AIRFRAME, args.links, params, tlog,
+                                  VisionPositionSource() if vo_mode else None)
         self.api_state = self.node.link_state("api")
         self.api = self.api_state.link
         self.session = session
@@ -135,7 +152,8 @@ class SimRunner:
 
     @staticmethod
     def _mark_payload(mark) -> bus.PaintMark:
-        return bus.PaintMark(mark.mark, [float(v) for v in mark.pos_w], float(mark.time_s), mark.surface)
+        drone = None if mark.drone_rho is None else [float(v) for v in mark.drone_rho]
+        return bus.PaintMark(mark.mark, [float(v) for v in mark.pos_w], float(mark.time_s), mark.surface, drone)
 
     def _ground_crew(self) -> None:
         """Swap the battery when the drone has sat disarmed on its pad for --swap-time."""
@@ -148,8 +166,28 @@ class SimRunner:
             self._idle_since_s = v.time_s()
         elif v.time_s() - self._idle_since_s >= self.args.swap_time:
             v.battery.swap()
+            sigma = self.args.placement_scatter
+            dx, dy = self.crew_rng.normal(0.0, sigma, 2)
+            v.place_on_pad(dx, dy, math.radians(self.crew_rng.normal(0.0, sigma * 50.0)))
             self._idle_since_s = None
             self.node.status_text(6, "Battery swapped, paint refilled")
+
+    def _tracker(self) -> None:
+        """The VO model: re-initialised at each arming on the pad, samples out on the API link."""
+        armed = self.node.commander.armed
+        position, r_w_flu = self.vehicle.true_pose_w()
+        if armed and not self._was_armed:
+            self.vo.reset(self.vehicle.time_s(), position, r_w_flu)
+        self._was_armed = armed
+        for sample in self.vo.step(self.vehicle.time_s(), position, r_w_flu):
+            q = frames.rotmat_to_quat_wxyz(sample.r_frd_from_body_frd)
+            cov = [self.vo.params.noise_m ** 2] + [0.0] * 20
+            msg = self._vo_mav.odometry_encode(sample.time_us, mavlink.MAV_FRAME_LOCAL_FRD, mavlink.MAV_FRAME_BODY_FRD,
+                                               *map(float, sample.position_frd_m), list(map(float, q)),
+                                               math.nan, math.nan, math.nan, math.nan, math.nan, math.nan, cov,
+                                               [math.nan] + [0.0] * 20, sample.reset_counter,
+                                               mavlink.MAV_ESTIMATOR_TYPE_VISION, 100)
+            self.api.queue_raw(msg.pack(self._vo_mav))
 
     def frame(self) -> None:
         self._ground_crew()
@@ -158,11 +196,16 @@ class SimRunner:
         else:
             self.node.poll()
         for _ in range(FRAME_TICKS):
+            if self.vo is not None:
+                self._tracker()
             self.node.tick()
             if not self.args.lockstep:
                 self.node.flush()  # interactive clients get telemetry at once
             mark = self.vehicle.step(CONTROL_DT_S)
             if mark is not None:
+                position, _ = self.vehicle.true_pose_w()
+                mark.drone_rho = (self.vo.true_in_frame(position) if self.vo is not None
+                                  else frames.wall_to_rho(position, self.vehicle.origin_w, self.vehicle.gamma_rad))
                 self.session.put(bus.paint_mark_key(self.args.vehicle, mark.mark), bus.encode(self._mark_payload(mark)))
 
     def _dispatch_link(self, name: str) -> None:

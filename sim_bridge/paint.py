@@ -17,6 +17,7 @@ class Mark:
     pos_w: np.ndarray
     time_s: float
     surface: str
+    drone_rho: np.ndarray | None = None  # filled by the host: truth in the current odometry frame
 
 
 class PaintRecorder:

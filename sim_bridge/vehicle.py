@@ -1,6 +1,8 @@
 """The simulated vehicle: MuJoCo physics behind the autopilot's HAL."""
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -22,7 +24,10 @@ class SimVehicle:
     """
 
     def __init__(self, placement: world.Placement, seed: int, imu_noise: ImuNoise | None = None,
-                 battery: BatteryParams | None = None, walls: bool = True):
+                 battery: BatteryParams | None = None, walls: bool = True, ground_truth_source: bool = True):
+        """``ground_truth_source=False`` (on-board localisation): the HAL offers no pose at all,
+        so nothing in control or estimation can read ground truth."""
+        self.ground_truth_source = ground_truth_source
         self.placement = placement
         self.model = mujoco.MjModel.from_xml_string(world.build_mjcf(placement, walls))
         self.data = mujoco.MjData(self.model)
@@ -55,6 +60,8 @@ class SimVehicle:
         return self._imu
 
     def read_pose(self) -> PoseSample:
+        if not self.ground_truth_source:
+            raise RuntimeError("ground truth is for scoring only: this vehicle localises with vision")
         return self._pose
 
     def _true_pose(self) -> PoseSample:
@@ -103,6 +110,19 @@ class SimVehicle:
         """IMU sample from sensor values averaged over the sample interval."""
         accel, gyro = self.imu_model.measure(s[self._accel_adr:self._accel_adr + 3], s[self._gyro_adr:self._gyro_adr + 3])
         return ImuSample(self.time_us(), frames.flu_to_frd(accel), frames.flu_to_frd(gyro))
+
+    def true_pose_w(self) -> tuple[np.ndarray, np.ndarray]:
+        """Position and body-FLU attitude in R_w: for sensor models and scoring, never for control."""
+        return self.data.xpos[self._body].copy(), self.data.xmat[self._body].reshape(3, 3).copy()
+
+    def place_on_pad(self, dx_m: float, dy_m: float, dyaw_rad: float) -> None:
+        """The ground crew puts the drone back on its pad after a swap, a little off."""
+        q = self.data.qpos
+        q[0], q[1], q[2] = self.origin_w[0] + dx_m, self.origin_w[1] + dy_m, self.origin_w[2]
+        yaw = self.gamma_rad + dyaw_rad
+        q[3:7] = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+        self.data.qvel[:] = 0.0
+        mujoco.mj_forward(self.model, self.data)
 
     def on_home_pad(self, radius_m: float = 0.3) -> bool:
         """Ground truth, for the simulated ground crew: resting on the pad it started on."""

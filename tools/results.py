@@ -29,6 +29,8 @@ class ScoredDot:
     kind: str
     ref_w: np.ndarray
     hit_w: np.ndarray | None
+    localizer_error_m: float | None = None  # |contact point - true centre| in the sortie's odometry frame
+    contact_time_s: float | None = None
 
 
 @dataclass
@@ -44,6 +46,10 @@ class Score:
     def exactly_once(self) -> bool:
         return self.painted == len(self.dots) and not self.stray_marks
 
+    def localizer_rmse_cm(self) -> float:
+        errors = [d.localizer_error_m for d in self.dots if d.localizer_error_m is not None]
+        return float(100.0 * math.sqrt(np.mean(np.square(errors)))) if errors else math.nan
+
     def rmse_cm(self) -> float:
         errors = [np.linalg.norm(d.hit_w - d.ref_w) for d in self.dots if d.kind == "drawing" and d.hit_w is not None]
         return float(100.0 * math.sqrt(np.mean(np.square(errors)))) if errors else math.nan
@@ -53,14 +59,16 @@ def match_marks(dots: list[bus.DotState], marks: list[bus.PaintMark]) -> Score:
     free = sorted(marks, key=lambda m: m.time_s)
     scored = []
     for dot in sorted(dots, key=lambda d: d.index):
-        hit = None
+        hit, loc_error = None, None
         if dot.painted and dot.contact_time_s is not None:
             candidates = [m for m in free if dot.contact_time_s - MATCH_BEFORE_S <= m.time_s <= dot.contact_time_s + MATCH_AFTER_S]
             if candidates:
                 mark = min(candidates, key=lambda m: abs(m.time_s - dot.contact_time_s))
                 free.remove(mark)
                 hit = np.array(mark.pos_w)
-        scored.append(ScoredDot(dot.index, dot.kind, np.array(dot.ref_w), hit))
+                if mark.drone_rho is not None and dot.contact_rho is not None:
+                    loc_error = float(np.linalg.norm(np.array(dot.contact_rho) - np.array(mark.drone_rho)))
+        scored.append(ScoredDot(dot.index, dot.kind, np.array(dot.ref_w), hit, loc_error, dot.contact_time_s))
     return Score(scored, free)
 
 
@@ -88,6 +96,7 @@ def rmse_cm_from_csv(path: Path) -> float:
 def write_report(path: Path, score: Score, estimate: bus.WallEstimate | None, meta: dict) -> dict:
     report = {
         "rmse_cm": score.rmse_cm(),
+        "localizer_rmse_cm": score.localizer_rmse_cm(),
         "dots_planned": len(score.dots),
         "dots_painted": score.painted,
         "stray_marks": len(score.stray_marks),

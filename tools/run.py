@@ -34,7 +34,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--delta-x", type=float, default=0.0, help="true placement offset x in R_w, m")
     p.add_argument("--delta-y", type=float, default=-1.1, help="true placement offset y in R_w, m")
     p.add_argument("--estimator", default="paper", choices=["none", "paper", "best"])
-    p.add_argument("--localization", default="gt", choices=["gt"], help="position source (gt: ground truth)")
+    p.add_argument("--localization", default="gt", choices=["gt", "vo"],
+                   help="gt: ground truth in R_rho (the paper's GT case); vo: tracker model + EKF (its PTAM case)")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--drawing", default=str(default_drawing_path()), help="drawing CSV (x_m,z_m)")
     p.add_argument("--instance", type=int, default=0, help="vehicle instance: shifts every port")
@@ -87,6 +88,7 @@ def stop_all(procs: list[subprocess.Popen]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # run the finally below: no orphan processes
     try:
         load_drawing(args.drawing)  # fail before starting anything
     except DrawingError as exc:
@@ -99,14 +101,15 @@ def main(argv: list[str] | None = None) -> int:
     vehicle = f"v{args.instance}"
     journal = out / "journal.jsonl"
     journal.unlink(missing_ok=True)  # a new run; a restarted mission computer resumes from it
-    mission_cmd = ["mission", "--lockstep", "--estimator", args.estimator, "--url", f"udpin:127.0.0.1:{ports.api_remote}",
+    mission_cmd = ["mission", "--lockstep", "--estimator", args.estimator, "--localization", args.localization, "--url", f"udpin:127.0.0.1:{ports.api_remote}",
                    "--zenoh-port", str(mission_zport), "--vehicle", vehicle, "--journal", str(journal)]
     procs = [
         spawn(["sim_bridge", "--lockstep", "--scenario", args.scenario, "--gamma", str(args.gamma),
                "--delta-x", str(args.delta_x), "--delta-y", str(args.delta_y), "--seed", str(args.seed),
                "--instance", str(args.instance), "--zenoh-port", str(sim_zport), "--vehicle", vehicle,
                "--state-dir", str(out / "vehicle"), "--tlog", str(out / "flight.tlog"),
-               "--battery-capacity", str(args.battery_capacity), "--swap-time", str(args.swap_time)],
+               "--battery-capacity", str(args.battery_capacity), "--swap-time", str(args.swap_time),
+               "--localization", args.localization],
               out / "sim.log"),
         spawn(mission_cmd, out / "mission.log"),
     ]
