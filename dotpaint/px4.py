@@ -32,8 +32,15 @@ class LinkPorts:
 
     @classmethod
     def for_instance(cls, instance: int) -> "LinkPorts":
-        return cls(GCS_LOCAL_PORT + instance, GCS_REMOTE_PORT + instance,
-                   API_LOCAL_PORT + instance, API_REMOTE_PORT + instance)
+        """PX4 SITL's plan (each port + N) for N < 10; above, where PX4's plan would make
+        instance N's GCS port instance N+10's API port, a block of four from 20000 + 10 N."""
+        if not 0 <= instance < 4000:
+            raise ValueError(f"vehicle instance {instance} outside 0..3999")
+        if instance < 10:
+            return cls(GCS_LOCAL_PORT + instance, GCS_REMOTE_PORT + instance,
+                       API_LOCAL_PORT + instance, API_REMOTE_PORT + instance)
+        base = 20000 + 10 * instance
+        return cls(base, base + 1, base + 2, base + 3)
 
 
 class Px4Mode(enum.Enum):

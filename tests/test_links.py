@@ -51,6 +51,9 @@ def test_gcs_uploads_through_forwarding_and_late_joiner_sees_it(processes):
 def test_upload_refusals_come_back_as_mission_ack_errors(processes):
     ports, _ = start_vehicle(processes, instance=12)
     conn = gcs.connect(f"udpin:127.0.0.1:{ports.gcs_remote}")
+    hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=10)
+    while hb is not None and hb.get_srcComponent() != 191:  # the mission computer is up
+        hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=10)
     conn.mav.mission_count_send(1, 191, 1, mavlink.MAV_MISSION_TYPE_MISSION)
     req = conn.recv_match(type="MISSION_REQUEST_INT", blocking=True, timeout=3)
     assert req is not None and req.seq == 0
