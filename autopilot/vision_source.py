@@ -35,6 +35,7 @@ class VisionPositionSource:
         self._velocity = np.zeros(3)
         self._vision_yaw: float | None = None
         self._last_imu_us: int | None = None
+        self._steps = 0
 
     def on_vision(self, receive_time_s: float, position_ned: np.ndarray, velocity_ned: np.ndarray,
                   yaw_rad: float) -> None:
@@ -68,7 +69,11 @@ class VisionPositionSource:
         if self._vision_yaw is not None:
             yaw_error = frames.wrap_angle_rad(self._vision_yaw - frames.yaw_of_rotmat(r))
             omega = omega + self.yaw_gain * yaw_error * (r.T @ np.array([0.0, 0.0, 1.0]))
-        self.r_ned_from_frd = _orthonormal(r @ _exp_so3(omega * dt))
+        r = r @ _exp_so3(omega * dt)
+        self._steps += 1
+        if self._steps % 50 == 0:
+            r = _orthonormal(r)  # rounding creeps in slowly: an SVD now and then is enough
+        self.r_ned_from_frd = r
 
     def pose(self, now_s: float) -> PoseSample:
         age = now_s - self._vision_time_s

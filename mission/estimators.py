@@ -84,6 +84,10 @@ class WallEstimator(Protocol):
         """Unit vector the drone flies along, from the waiting point into the wall."""
         ...
 
+    def new_frame(self) -> None:
+        """The odometry restarted (a new sortie's R_rho): contacts so far were in another frame."""
+        ...
+
 
 class NoEstimator:
     """Eq. (2) with the operator's nominal placement only."""
@@ -111,6 +115,9 @@ class NoEstimator:
 
     def approach_direction_rho(self) -> np.ndarray:
         return np.array([0.0, 1.0, 0.0])  # +y_rho, as the paper (section 3.2)
+
+    def new_frame(self) -> None:
+        """The paper keeps its estimate and contacts across resets (section 3.3)."""
 
 
 class PaperEstimator(NoEstimator):
@@ -154,7 +161,10 @@ class WallPlaneEstimator(NoEstimator):
     * two registration dots, one beyond each end of the drawing, so the first
       drawing dot is already aimed with a two-contact estimate;
     * the approach follows the estimated wall normal, so a residual error of
-      the wall's depth does not turn into an along-wall shift.
+      the wall's depth does not turn into an along-wall shift;
+    * per-sortie re-anchoring: after an odometry reset the fit restarts with
+      the new sortie's contacts (the crew never puts the drone back exactly),
+      the previous estimate serving until they are enough.
     """
 
     name = "best"
@@ -184,6 +194,9 @@ class WallPlaneEstimator(NoEstimator):
     def approach_direction_rho(self) -> np.ndarray:
         g = self._estimate.gamma_rad
         return np.array([math.sin(g), math.cos(g), 0.0])
+
+    def new_frame(self) -> None:
+        self._contacts = []
 
 
 ESTIMATORS = {cls.name: cls for cls in (NoEstimator, PaperEstimator, WallPlaneEstimator)}

@@ -23,6 +23,8 @@ from filterpy.kalman import ExtendedKalmanFilter
 
 GRAVITY_NED = np.array([0.0, 0.0, 9.80665])
 HISTORY_S = 0.6
+IMU_PER_STEP = 2  # predict on pairs of IMU samples (averaged): half the cost, 8 ms steps at 250 Hz
+EYE3 = np.eye(3)
 
 
 @dataclass(frozen=True)
@@ -41,6 +43,7 @@ class VioLocalizer:
         self.reset_counter: int | None = None
         self.time_s: float | None = None
         self._history: collections.deque = collections.deque()
+        self._pending: list[np.ndarray] = []
         self._restart(keep_bias=False)
 
     # -- state ------------------------------------------------------------------
@@ -71,11 +74,16 @@ class VioLocalizer:
         if self.time_s is None:
             self.time_s = time_s
             return
-        dt = time_s - self.time_s
-        if dt <= 0.0:
+        if time_s <= self.time_s:
             return
+        self._pending.append(np.asarray(accel_frd, float))
+        if len(self._pending) < IMU_PER_STEP:
+            return
+        dt = time_s - self.time_s
         self.time_s = time_s
-        step = self._model(dt, np.asarray(accel_frd, float), np.asarray(r_ned_from_frd, float))
+        accel = np.mean(self._pending, axis=0)
+        self._pending = []
+        step = self._model(dt, accel, np.asarray(r_ned_from_frd, float))
         self._predict(*step)
         self._history.append((time_s, self.ekf.x.copy(), self.ekf.P.copy(), step))
         while self._history and self._history[0][0] < time_s - HISTORY_S:
@@ -103,21 +111,23 @@ class VioLocalizer:
     # -- model ------------------------------------------------------------------
     def _model(self, dt: float, accel_frd: np.ndarray, r: np.ndarray):
         p = self.params
+        half_dt2 = 0.5 * dt * dt
         f = np.eye(10)
-        f[0:3, 3:6] = np.eye(3) * dt
-        f[0:3, 6:9] = -0.5 * dt * dt * r
+        f[0:3, 3:6] = EYE3 * dt
+        f[0:3, 6:9] = -half_dt2 * r
         f[3:6, 6:9] = -dt * r
         b = np.zeros((10, 4))
-        b[0:3, 0:3] = 0.5 * dt * dt * r
+        b[0:3, 0:3] = half_dt2 * r
         b[3:6, 0:3] = dt * r
-        b[0:3, 3] = 0.5 * dt * dt * GRAVITY_NED
+        b[0:3, 3] = half_dt2 * GRAVITY_NED
         b[3:6, 3] = dt * GRAVITY_NED
         q = np.zeros((10, 10))
-        qa = p.accel_noise_mps2 ** 2
-        q[0:3, 0:3] = np.eye(3) * qa * dt ** 4 / 4
-        q[0:3, 3:6] = q[3:6, 0:3] = np.eye(3) * qa * dt ** 3 / 2
-        q[3:6, 3:6] = np.eye(3) * qa * dt * dt
-        q[6:9, 6:9] = np.eye(3) * p.bias_walk_mps2 ** 2 * dt
+        qa = p.accel_noise_mps2 ** 2 / IMU_PER_STEP  # averaged samples
+        idx = np.arange(3)
+        q[idx, idx] = qa * dt ** 4 / 4
+        q[idx, idx + 3] = q[idx + 3, idx] = qa * dt ** 3 / 2
+        q[idx + 3, idx + 3] = qa * dt * dt
+        q[idx + 6, idx + 6] = p.bias_walk_mps2 ** 2 * dt
         q[9, 9] = p.scale_walk ** 2 * dt
         return f, b, np.concatenate([accel_frd, [1.0]]), q
 

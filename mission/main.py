@@ -81,7 +81,7 @@ class MissionComputer:
         self.journal = Journal(args.journal) if args.journal else None
         saved = self.journal.load() if self.journal else None
         self.mission = PaintMission(config, make_estimator(args.estimator, initial), self.commands,
-                                    self.publisher, self.vehicle, self.journal)
+                                    self.publisher, self.vehicle, self.journal, odometry_resets=self.localizer is not None)
         self.receiver = DrawingReceiver(self.link.send, self.link.mav)
         if saved is not None:
             self.receiver.locked = True

@@ -71,10 +71,10 @@ class Setpoint:
 
 class PaintMission:
     def __init__(self, config: PainterConfig, estimator: WallEstimator, commands: CommandSender,
-                 publisher, vehicle: VehicleState, journal: Journal | None = None, on_new_sortie=lambda: None):
+                 publisher, vehicle: VehicleState, journal: Journal | None = None, odometry_resets: bool = False):
         self.config = config
         self.journal = journal
-        self.on_new_sortie = on_new_sortie  # e.g. the localiser's reset: R_rho restarts at take-off
+        self.odometry_resets = odometry_resets  # on-board odometry: R_rho restarts at every take-off
         self.sortie = 0
         self.estimator = estimator
         self.commands = commands
@@ -106,8 +106,14 @@ class PaintMission:
         """Continue a journaled mission: estimator re-fed in painting order, first unpainted dot next."""
         self.plan = [PlannedDot(d.index, d.kind, np.array(d.ref_w), seq) for d, seq in zip(saved.dots, saved.item_seqs)]
         self.states = saved.dots
+        sortie = None
         for index in saved.painted_order:
+            if self.odometry_resets and sortie is not None and self.states[index].sortie != sortie:
+                self.estimator.new_frame()
+            sortie = self.states[index].sortie
             self.estimator.add_contact(self.plan[index].ref_w, np.array(self.states[index].contact_rho))
+        if self.odometry_resets and sortie is not None and sortie != saved.sortie:
+            self.estimator.new_frame()
         self.sortie = saved.sortie
         self._refresh_targets(0)
         for s in self.states:
@@ -229,7 +235,8 @@ class PaintMission:
 
     def _tick_swap(self, now_s: float) -> None:
         if self.vehicle.battery_fraction >= self.config.full_battery_fraction:
-            self.on_new_sortie()
+            if self.odometry_resets:
+                self.estimator.new_frame()  # the tracker re-initialises at take-off
             self._arm(now_s)
 
     def _interrupted(self, now_s: float) -> bool:

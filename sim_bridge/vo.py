@@ -35,7 +35,7 @@ class VoParams:
     latency_s: float = 0.10
     noise_m: float = 0.008
     noise_yaw_rad: float = math.radians(0.2)
-    drift_m_per_sqrt_s: float = 0.004  # position bias random walk
+    drift_m_per_sqrt_s: float = 0.0025  # position bias random walk (calibrated: paper+vo ~ its Table 1)
     drift_yaw_rad_per_sqrt_s: float = math.radians(0.01)
     scale_sigma: float = 0.01  # map scale error per initialisation, 1 sigma
     loss_rate_per_s: float = 1.0 / 120.0  # tracking lost on average every 2 minutes

@@ -1,8 +1,10 @@
 """``python -m tools.campaign``: the flat-wall sweep behind Table 1.
 
-Runs ``dotpaint run`` over gamma x estimator x seed, ``--jobs`` at a time
-(each on its own vehicle instance and ports), shows progress, and writes
+Runs ``dotpaint run`` over gamma x case x seed, ``--jobs`` at a time (each
+on its own vehicle instance and ports), shows progress, and writes
 ``table1.md``: mean and spread of the dot RMSE beside the paper's Table 1.
+A case is ESTIMATOR+LOCALIZATION, e.g. ``paper+vo`` (the paper's "offset
+estimation and PTAM"), ``paper+gt``, ``none+gt``, ``best+vo``, ``best+gt``.
 """
 from __future__ import annotations
 
@@ -23,7 +25,7 @@ PAPER_TABLE_1 = {0: (8.09, 5.67, 4.81), 10: (15.71, 4.67, 15.79), -10: (15.51, 7
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m tools.campaign", description=__doc__)
     p.add_argument("--gammas", type=float, nargs="+", default=[0, 10, -10, 15, -15])
-    p.add_argument("--estimators", nargs="+", default=["paper", "none"])
+    p.add_argument("--cases", nargs="+", default=["paper+vo", "paper+gt", "none+gt", "best+vo", "best+gt"])
     p.add_argument("--seeds", type=int, nargs="+", default=[1])
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--out", default="runs/campaign")
@@ -31,14 +33,15 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def run_one(out: Path, instance: int, gamma: float, estimator: str, seed: int) -> dict:
-    folder = out / f"g{gamma:+g}_{estimator}_s{seed}"
+def run_one(out: Path, instance: int, gamma: float, case: str, seed: int) -> dict:
+    estimator, localization = case.split("+")
+    folder = out / f"g{gamma:+g}_{estimator}_{localization}_s{seed}"
     proc = subprocess.run([sys.executable, "-m", "tools.run", "--gamma", str(gamma), "--estimator", estimator,
-                           "--seed", str(seed), "--instance", str(instance), "--out", str(folder), "--quiet"],
-                          capture_output=True, text=True)
+                           "--localization", localization, "--seed", str(seed), "--instance", str(instance),
+                           "--out", str(folder), "--quiet"], capture_output=True, text=True)
     report_path = folder / "report.json"
     report = json.loads(report_path.read_text()) if report_path.exists() else {}
-    return {"gamma": gamma, "estimator": estimator, "seed": seed, "exit": proc.returncode, **report}
+    return {**report, "gamma": gamma, "case": case, "seed": seed, "exit": proc.returncode}
 
 
 def cell(values: list[float]) -> str:
@@ -49,13 +52,11 @@ def cell(values: list[float]) -> str:
     return f"{statistics.mean(values):.2f} ± {statistics.stdev(values):.2f}"
 
 
-def table(results: list[dict], estimators: list[str], gammas: list[float]) -> str:
-    head = "| γ (deg) | " + " | ".join(f"{e}+gt (ours)" for e in estimators) + \
-        " | paper: est.+PTAM | paper: est.+GT | paper: none+GT |"
-    lines = [head, "|" + "---|" * (len(estimators) + 4)]
+def table(results: list[dict], cases: list[str], gammas: list[float], key: str = "rmse_cm") -> str:
+    head = "| γ (deg) | " + " | ".join(cases) + " | paper: est.+PTAM | paper: est.+GT | paper: none+GT |"
+    lines = [head, "|" + "---|" * (len(cases) + 4)]
     for g in gammas:
-        ours = [cell([r["rmse_cm"] for r in results if r["gamma"] == g and r["estimator"] == e and "rmse_cm" in r])
-                for e in estimators]
+        ours = [cell([r[key] for r in results if r["gamma"] == g and r["case"] == c and key in r]) for c in cases]
         paper = PAPER_TABLE_1.get(int(g), ("", "", ""))
         lines.append(f"| {g:+g} | " + " | ".join(ours) + " | " + " | ".join(str(v) for v in paper) + " |")
     return "\n".join(lines) + "\n"
@@ -65,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    grid = list(itertools.product(args.gammas, args.estimators, args.seeds))
+    grid = list(itertools.product(args.gammas, args.cases, args.seeds))
     results = []
     with ThreadPoolExecutor(args.jobs) as pool:
         futures = {}
@@ -74,11 +75,14 @@ def main(argv: list[str] | None = None) -> int:
         for n, fut in enumerate(as_completed(futures), start=1):
             r = fut.result()
             results.append(r)
-            print(f"[{n}/{len(grid)}] gamma={r['gamma']:+g} {r['estimator']} seed={r['seed']}: "
+            print(f"[{n}/{len(grid)}] gamma={r['gamma']:+g} {r['case']} seed={r['seed']}: "
                   f"rmse={r.get('rmse_cm', float('nan')):.2f} cm exit={r['exit']} rtf={r.get('real_time_factor', 0):.1f}",
                   flush=True)
     (out / "results.json").write_text(json.dumps(results, indent=2))
-    md = table(results, args.estimators, args.gammas)
+    seeds = ", ".join(map(str, args.seeds))
+    md = (f"RMSE of dot positions (cm), mean ± std over seeds {seeds}; flat wall, delta = [0, -1.1, 0] m, "
+          f"141 dots (142 for best).\n\n" + table(results, args.cases, args.gammas)
+          + "\nLocaliser error at contacts (RMSE, cm):\n\n" + table(results, args.cases, args.gammas, "localizer_rmse_cm"))
     (out / "table1.md").write_text(md)
     print(md)
     return 0 if all(r["exit"] == 0 for r in results) else 1
