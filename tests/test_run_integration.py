@@ -112,3 +112,19 @@ def test_killed_mission_computer_resumes_from_its_journal(tmp_path):
     report = json.loads((out / "report.json").read_text())
     assert report["mission_restarts"] == 1 and report["exactly_once"] and report["stray_marks"] == 0
     assert report["message"].startswith("resumed from journal")
+
+
+def test_vo_mission_flies_on_board_localisation_only(tmp_path):
+    """With --localization vo the vehicle's HAL has no pose (read_pose raises): completing proves
+    that control and estimation never read ground truth; it is used for scoring only."""
+    out = tmp_path / "vo"
+    proc = run_dotpaint("run", "--gamma", "-10", "--estimator", "best", "--localization", "vo", "--drawing",
+                        str(FIXTURES / "short_drawing.csv"), "--battery-capacity", "150", "--instance", "2",
+                        "--out", str(out), "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads((out / "report.json").read_text())
+    assert report["localization"] == "vo" and report["exactly_once"] and report["sorties"] >= 2
+    assert 0 < report["localizer_rmse_cm"] < 10
+    assert report["rmse_cm"] < 10
+    for plot in ("drawing.png", "estimates.png", "errors.png"):
+        assert (out / plot).exists()

@@ -55,8 +55,12 @@ class Progress:
     def __init__(self, quiet: bool):
         self.quiet = quiet
         self.status: bus.MissionStatus | None = None
+        self.estimates: list[bus.WallEstimate] = []  # the estimate's history (paper Figures 8, 9)
         self.done = threading.Event()
         self._last_print = -1
+
+    def on_estimate(self, sample: zenoh.Sample) -> None:
+        self.estimates.append(bus.decode(bus.WallEstimate, sample.payload.to_string()))
 
     def on_status(self, sample: zenoh.Sample) -> None:
         status = bus.decode(bus.MissionStatus, sample.payload.to_string())
@@ -118,6 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     session = zenoh.open(bus.loopback_config(connect_ports=[mission_zport, sim_zport]))
     try:
         session.declare_subscriber(bus.status_key(vehicle), progress.on_status)
+        session.declare_subscriber(bus.estimate_key(vehicle), progress.on_estimate)
         gcs = spawn(["tools.gcs", "--url", f"udpin:127.0.0.1:{ports.gcs_remote}", "--drawing", args.drawing],
                     out / "gcs.log")
         procs.append(gcs)
@@ -160,6 +165,8 @@ def main(argv: list[str] | None = None) -> int:
     results.plot_drawing(out / "drawing.png", score,
                          f"{args.scenario}, gamma={args.gamma:+g} deg, {args.estimator}+{args.localization}: "
                          f"RMSE {report['rmse_cm']:.2f} cm")
+    results.plot_history(out / "estimates.png", out / "errors.png", score, progress.estimates,
+                         {"delta_x_m": args.delta_x, "delta_y_m": args.delta_y, "gamma_deg": args.gamma})
     if not args.quiet:
         print(json.dumps({k: report[k] for k in ("rmse_cm", "dots_planned", "dots_painted", "stray_marks", "sorties",
                                                   "sim_time_s", "wall_time_s", "real_time_factor")}))
