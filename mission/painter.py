@@ -41,6 +41,7 @@ class PainterConfig:
     position_interval_us: int = 20000
     return_battery_fraction: float = 0.25  # go home for a fresh pack below this, between dots
     full_battery_fraction: float = 0.95  # a swapped pack
+    swap_timeout_s: float = 900.0  # give up waiting for the crew
 
 
 class Phase(enum.Enum):
@@ -234,7 +235,9 @@ class PaintMission:
             self._enter(Phase.SWAP, now_s)
 
     def _tick_swap(self, now_s: float) -> None:
-        if self.vehicle.battery_fraction >= self.config.full_battery_fraction:
+        if now_s - self._since_s > self.config.swap_timeout_s:
+            self._fail(now_s, f"no fresh battery after {self.config.swap_timeout_s:.0f} s on the ground")
+        elif self.vehicle.battery_fraction >= self.config.full_battery_fraction:
             if self.odometry_resets:
                 self.estimator.new_frame()  # the tracker re-initialises at take-off
             self._arm(now_s)

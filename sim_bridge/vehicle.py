@@ -124,7 +124,8 @@ class SimVehicle:
         self.data.qvel[:] = 0.0
         mujoco.mj_forward(self.model, self.data)
 
-    def on_home_pad(self, radius_m: float = 0.3) -> bool:
-        """Ground truth, for the simulated ground crew: resting on the pad it started on."""
+    def on_home_pad(self, radius_m: float = 1.0) -> bool:
+        """Ground truth, for the simulated ground crew: resting on (or near: the crew walks over)
+        the pad it started on; a drifted landing is still picked up and put back on the pad."""
         p = self.data.xpos[self._body]
         return bool(np.linalg.norm(p[:2] - self.origin_w[:2]) < radius_m and p[2] < self.origin_w[2] + 0.05)
