@@ -125,6 +125,8 @@ def test_vo_mission_flies_on_board_localisation_only(tmp_path):
     report = json.loads((out / "report.json").read_text())
     assert report["localization"] == "vo" and report["exactly_once"] and report["sorties"] >= 2
     assert 0 < report["localizer_rmse_cm"] < 10
+    assert 0 < report["localizer_in_wall_plane_rmse_cm"] <= report["localizer_rmse_cm"]
+    assert (out / "localizer.csv").read_text().startswith("index,contact_time_s,err_along_wall_m")
     assert report["rmse_cm"] < 10
     for plot in ("drawing.png", "estimates.png", "errors.png"):
         assert (out / plot).exists()

@@ -31,6 +31,7 @@ class ScoredDot:
     hit_w: np.ndarray | None
     localizer_error_m: float | None = None  # |contact point - true centre| in the sortie's odometry frame
     contact_time_s: float | None = None
+    localizer_error_rho: np.ndarray | None = None  # the same, as a vector in R_rho
 
 
 @dataclass
@@ -59,7 +60,7 @@ def match_marks(dots: list[bus.DotState], marks: list[bus.PaintMark]) -> Score:
     free = sorted(marks, key=lambda m: m.time_s)
     scored = []
     for dot in sorted(dots, key=lambda d: d.index):
-        hit, loc_error = None, None
+        hit, loc_error, loc_vec = None, None, None
         if dot.painted and dot.contact_time_s is not None:
             candidates = [m for m in free if dot.contact_time_s - MATCH_BEFORE_S <= m.time_s <= dot.contact_time_s + MATCH_AFTER_S]
             if candidates:
@@ -67,8 +68,10 @@ def match_marks(dots: list[bus.DotState], marks: list[bus.PaintMark]) -> Score:
                 free.remove(mark)
                 hit = np.array(mark.pos_w)
                 if mark.drone_rho is not None and dot.contact_rho is not None:
-                    loc_error = float(np.linalg.norm(np.array(dot.contact_rho) - np.array(mark.drone_rho)))
-        scored.append(ScoredDot(dot.index, dot.kind, np.array(dot.ref_w), hit, loc_error, dot.contact_time_s))
+                    loc_vec = np.array(dot.contact_rho) - np.array(mark.drone_rho)
+                    loc_error = float(np.linalg.norm(loc_vec))
+        scored.append(ScoredDot(dot.index, dot.kind, np.array(dot.ref_w), hit, loc_error, dot.contact_time_s,
+                                loc_vec if loc_error is not None else None))
     return Score(scored, free)
 
 
@@ -91,6 +94,27 @@ def rmse_cm_from_csv(path: Path) -> float:
                 hit = np.array([float(row[f"hit_{a}_m"]) for a in "xyz"])
                 errors.append(np.linalg.norm(hit - ref))
     return float(100.0 * math.sqrt(np.mean(np.square(errors)))) if errors else math.nan
+
+
+def localizer_in_wall_plane_rmse_cm(score: Score, gamma_rad: float) -> float:
+    """The localiser's error at contacts along the wall and vertically: what no flat-wall
+    contact can reveal, hence a floor for any estimator on that localisation."""
+    normal = np.array([math.sin(gamma_rad), math.cos(gamma_rad), 0.0])  # wall normal in R_rho
+    errs = [v - (v @ normal) * normal for v in (d.localizer_error_rho for d in score.dots) if v is not None]
+    return float(100.0 * math.sqrt(np.mean([e @ e for e in errs]))) if errs else math.nan
+
+
+def write_localizer_csv(path: Path, score: Score, gamma_rad: float) -> None:
+    normal = np.array([math.sin(gamma_rad), math.cos(gamma_rad), 0.0])
+    along = np.array([math.cos(gamma_rad), -math.sin(gamma_rad), 0.0])
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        writer = csv.writer(f)
+        writer.writerow(["index", "contact_time_s", "err_along_wall_m", "err_normal_m", "err_vertical_m"])
+        for d in score.dots:
+            if d.localizer_error_rho is not None:
+                v = d.localizer_error_rho
+                writer.writerow([d.index, f"{d.contact_time_s:.3f}", f"{v @ along:.5f}", f"{v @ normal:.5f}",
+                                 f"{v[2]:.5f}"])
 
 
 def write_report(path: Path, score: Score, estimate: bus.WallEstimate | None, meta: dict) -> dict:

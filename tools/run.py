@@ -161,10 +161,12 @@ def main(argv: list[str] | None = None) -> int:
         "scenario": args.scenario, "gamma_deg": args.gamma, "seed": args.seed, "estimator": args.estimator,
         "localization": args.localization, "phase": state.status.phase, "message": state.status.message,
         "sorties": state.status.sortie, "mission_restarts": restarts,
+        "localizer_in_wall_plane_rmse_cm": results.localizer_in_wall_plane_rmse_cm(score, math.radians(args.gamma)),
     })
     results.plot_drawing(out / "drawing.png", score,
                          f"{args.scenario}, gamma={args.gamma:+g} deg, {args.estimator}+{args.localization}: "
                          f"RMSE {report['rmse_cm']:.2f} cm")
+    results.write_localizer_csv(out / "localizer.csv", score, math.radians(args.gamma))
     results.plot_history(out / "estimates.png", out / "errors.png", score, progress.estimates,
                          {"delta_x_m": args.delta_x, "delta_y_m": args.delta_y, "gamma_deg": args.gamma})
     if not args.quiet:
