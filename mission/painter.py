@@ -121,6 +121,10 @@ class PaintMission:
             self.publisher.dot(s)
         self._publish_estimate(self.estimator.estimate(), now_s)
         self.current = next((s.index for s in self.states if not s.painted), len(self.states))
+        if self.current >= len(self.states):
+            self.message = "resumed from journal: every dot already painted"
+            self._enter(Phase.COMPLETE, now_s)
+            return
         self.message = f"resumed from journal at dot {self.current}"
         self._enter(Phase.CONFIGURE, now_s)
 
