@@ -169,16 +169,20 @@ class WallPlaneEstimator(NoEstimator):
 
     name = "best"
     registration_dots = 2
+    min_span_m = 1.0  # contacts this far apart along the wall before their line decides gamma
 
     def __init__(self, initial: RigidEstimate):
         super().__init__(initial)
         self._contacts: list[np.ndarray] = []
 
     def add_contact(self, ref_w: np.ndarray, contact_rho: np.ndarray) -> RigidEstimate:
+        """Line fit once the contacts span ``min_span_m``; before that only delta_y moves
+        (two neighbouring dots would give a line in any direction)."""
         self._contacts.append(np.asarray(contact_rho, float)[:2])
         pts = np.array(self._contacts)
         gamma = self._estimate.gamma_rad
-        if len(pts) >= 2:
+        along = np.array([math.cos(gamma), -math.sin(gamma)])
+        if len(pts) >= 2 and np.ptp(pts @ along) >= self.min_span_m:
             centred = pts - pts.mean(axis=0)
             _, _, vt = np.linalg.svd(centred, full_matrices=False)
             normal = np.array([-vt[0, 1], vt[0, 0]])  # perpendicular to the principal direction

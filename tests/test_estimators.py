@@ -106,3 +106,11 @@ def test_best_fits_the_wall_plane_and_keeps_the_unobservable_offset(gamma_deg):
     assert e.delta_w[0] == NOMINAL.delta_w[0]  # along the wall: nothing observed, the prior stays
     normal_w = frames.rot_z(g) @ est.approach_direction_rho()
     assert normal_w == pytest.approx([0.0, 1.0, 0.0], abs=0.005)
+
+
+def test_best_waits_for_spread_contacts_before_turning():
+    from mission.estimators import WallPlaneEstimator
+    est = WallPlaneEstimator(NOMINAL)
+    est.add_contact(np.array([0.0, 0, 1]), np.array([0.00, 0.80, 1.0]))
+    e = est.add_contact(np.array([0.01, 0, 1]), np.array([0.01, 0.83, 1.0]))  # 1 cm apart, 3 cm deeper
+    assert e.gamma_rad == 0.0 and e.delta_w[1] == pytest.approx(-0.815)

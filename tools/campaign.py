@@ -30,12 +30,30 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--out", default="runs/campaign")
     p.add_argument("--first-instance", type=int, default=30)
+    p.add_argument("--rerun", nargs="*", default=[], metavar="CASE",
+                   help="run these cases again even where --out already holds their reports (others resume)")
     return p.parse_args(argv)
+
+
+def run_folder(out: Path, gamma: float, case: str, seed: int) -> Path:
+    estimator, localization = case.split("+")
+    return out / f"g{gamma:+g}_{estimator}_{localization}_s{seed}"
+
+
+def finished(out: Path, gamma: float, case: str, seed: int) -> dict | None:
+    """The result of an earlier campaign into the same folder, if that run completed."""
+    path = run_folder(out, gamma, case, seed) / "report.json"
+    if not path.exists():
+        return None
+    report = json.loads(path.read_text())
+    if report.get("phase") != "complete":
+        return None
+    return {**report, "gamma": gamma, "case": case, "seed": seed, "exit": 0 if report.get("exactly_once") else 1}
 
 
 def run_one(out: Path, instance: int, gamma: float, case: str, seed: int) -> dict:
     estimator, localization = case.split("+")
-    folder = out / f"g{gamma:+g}_{estimator}_{localization}_s{seed}"
+    folder = run_folder(out, gamma, case, seed)
     proc = subprocess.run([sys.executable, "-m", "tools.run", "--gamma", str(gamma), "--estimator", estimator,
                            "--localization", localization, "--seed", str(seed), "--instance", str(instance),
                            "--out", str(folder), "--quiet"], capture_output=True, text=True)
@@ -66,8 +84,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    grid = list(itertools.product(args.gammas, args.cases, args.seeds))
+    grid = []
     results = []
+    for g, c, sd in itertools.product(args.gammas, args.cases, args.seeds):
+        done = None if c in args.rerun else finished(out, g, c, sd)
+        if done is None:
+            grid.append((g, c, sd))
+        else:
+            results.append(done)
+    print(f"{len(results)} runs already done in {out}, {len(grid)} to run", flush=True)
     with ThreadPoolExecutor(args.jobs) as pool:
         futures = {}
         for i, (g, e, s) in enumerate(grid):
@@ -75,6 +100,7 @@ def main(argv: list[str] | None = None) -> int:
         for n, fut in enumerate(as_completed(futures), start=1):
             r = fut.result()
             results.append(r)
+            (out / "results.json").write_text(json.dumps(results, indent=2))  # as it goes
             print(f"[{n}/{len(grid)}] gamma={r['gamma']:+g} {r['case']} seed={r['seed']}: "
                   f"rmse={r.get('rmse_cm', float('nan')):.2f} cm exit={r['exit']} rtf={r.get('real_time_factor', 0):.1f}",
                   flush=True)
@@ -83,6 +109,10 @@ def main(argv: list[str] | None = None) -> int:
     md = (f"RMSE of dot positions (cm), mean ± std over seeds {seeds}; flat wall, delta = [0, -1.1, 0] m, "
           f"141 dots (142 for best).\n\n" + table(results, args.cases, args.gammas)
           + "\nLocaliser error at contacts (RMSE, cm):\n\n" + table(results, args.cases, args.gammas, "localizer_rmse_cm"))
+    failed = [r for r in results if r["exit"] != 0]
+    md += "\nRuns that did not paint every dot exactly once: " + (
+        ", ".join(f"γ={r['gamma']:+g} {r['case']} seed {r['seed']} ({r.get('message', '')})" for r in failed)
+        if failed else "none") + ".\n"
     (out / "table1.md").write_text(md)
     print(md)
     return 0 if all(r["exit"] == 0 for r in results) else 1
