@@ -34,7 +34,9 @@ from dotpaint import bus, frames
 from dotpaint.lifecycle import stop_on_signals
 from dotpaint.px4 import AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID, LinkPorts
 from sim_bridge import world
+from dotpaint.scenario import ScenarioError, load_scenario
 from sim_bridge.battery import BatteryParams
+from sim_bridge.sensors import ImuNoise
 from sim_bridge.vehicle import SimVehicle
 from sim_bridge.vo import VisualOdometry, VoParams
 
@@ -47,10 +49,11 @@ SWAP_BELOW_FRACTION = 0.9  # the crew only swaps a pack that has been used
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="dotpaint sim", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--scenario", default="flat", choices=["flat", "open"], help="world: flat wall, or no wall")
-    p.add_argument("--gamma", type=float, default=0.0, help="placement angle error gamma, degrees")
-    p.add_argument("--delta-x", type=float, default=0.0, help="placement offset delta_x in R_w, m")
-    p.add_argument("--delta-y", type=float, default=-1.1, help="placement offset delta_y in R_w, m")
+    p.add_argument("--scenario", default="flat",
+                   help="flat (a flat wall), open (no wall) or a scenario file (TOML, read over flat.toml)")
+    p.add_argument("--gamma", type=float, help="placement angle error gamma, degrees (overrides the scenario)")
+    p.add_argument("--delta-x", type=float, help="placement offset delta_x in R_w, m (overrides the scenario)")
+    p.add_argument("--delta-y", type=float, help="placement offset delta_y in R_w, m (overrides the scenario)")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--instance", type=int, default=0, help="PX4 SITL instance: every port + N")
     p.add_argument("--lockstep", action="store_true", help="advance only with the mission computer")
@@ -64,18 +67,28 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--link", action="append", default=[], metavar="NAME:LOCAL:REMOTE",
                    help="an extra MAVLink link (GCS stream set), e.g. qgc:18571:14551")
     p.add_argument("--tlog", type=Path, help="MAVLink telemetry log (.tlog) of every link")
-    p.add_argument("--battery-capacity", type=float, default=BatteryParams.capacity_mah, help="pack capacity, mAh")
+    p.add_argument("--battery-capacity", type=float, help="pack capacity, mAh (overrides the scenario)")
     p.add_argument("--battery-start", type=float, default=1.0, help="state of charge at start, 0..1")
     p.add_argument("--localization", default="gt", choices=["gt", "vo"],
                    help="gt: the autopilot's position is ground truth in R_rho (the paper's GT case); vo: the "
                         "tracker model streams ODOMETRY (compid 197) and the autopilot flies on external vision")
-    p.add_argument("--placement-scatter", type=float, default=0.02,
+    p.add_argument("--placement-scatter", type=float,
                    help="1-sigma error (m; and the same in degrees x 50) with which the crew re-places the drone "
-                        "on its pad after a swap")
-    p.add_argument("--swap-time", type=float, default=30.0,
+                        "on its pad after a swap (overrides the scenario)")
+    p.add_argument("--swap-time", type=float,
                    help="simulated seconds the ground crew needs to swap the battery (and refill paint) once the "
-                        "drone is disarmed on the home pad; < 0: never")
+                        "drone is disarmed on the home pad; < 0: never (overrides the scenario)")
     args = p.parse_args(argv)
+    try:
+        args.world = load_scenario(args.scenario)
+    except ScenarioError as exc:
+        p.error(str(exc))
+    for attr, section, key in (("gamma", "placement", "gamma_deg"), ("delta_x", "placement", "delta_x_m"),
+                               ("delta_y", "placement", "delta_y_m"), ("battery_capacity", "battery", "capacity_mah"),
+                               ("swap_time", "battery", "swap_time_s"),
+                               ("placement_scatter", "battery", "placement_scatter_m")):
+        if getattr(args, attr) is None:
+            setattr(args, attr, args.world.get(section, key))
     if args.speed <= 0:
         p.error("--speed must be > 0")
     if args.battery_capacity <= 0 or not 0.0 <= args.battery_start <= 1.0:
@@ -116,10 +129,12 @@ class SimRunner:
         self.args = args
         battery = BatteryParams(capacity_mah=args.battery_capacity)
         vo_mode = args.localization == "vo"
-        self.vehicle = SimVehicle(placement, seed=args.seed, battery=battery, walls=args.scenario != "open",
-                                  ground_truth_source=not vo_mode)
+        self.vehicle = SimVehicle(placement, seed=args.seed, battery=battery, walls=bool(args.world.get("world", "walls")),
+                                  ground_truth_source=not vo_mode,
+                                  imu_noise=ImuNoise.from_section(args.world.section("imu")))
         self.crew_rng = np.random.default_rng([args.seed, 2])
-        self.vo = VisualOdometry(VoParams(), np.random.default_rng([args.seed, 1])) if vo_mode else None
+        vo_params = VoParams.from_section(args.world.section("vo"))
+        self.vo = VisualOdometry(vo_params, np.random.default_rng([args.seed, 1])) if vo_mode else None
         self._vo_mav = mavlink.MAVLink(None, srcSystem=AUTOPILOT_SYSID, srcComponent=mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY)
         self._was_armed = False
         self.vehicle.battery.consumed_mah = (1.0 - args.battery_start) * args.battery_capacity

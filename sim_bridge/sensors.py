@@ -8,12 +8,16 @@ import numpy as np
 
 @dataclass(frozen=True)
 class ImuNoise:
-    """Per-sample white noise and turn-on bias (1 sigma), MEMS consumer grade."""
+    """Per-sample white noise and turn-on bias (1 sigma): section [imu] of the scenario file."""
 
-    accel_noise_mps2: float = 0.04
-    accel_bias_mps2: float = 0.03
-    gyro_noise_radps: float = 0.004
-    gyro_bias_radps: float = 0.002
+    accel_noise_mps2: float
+    accel_bias_mps2: float
+    gyro_noise_radps: float
+    gyro_bias_radps: float
+
+    @classmethod
+    def from_section(cls, imu: dict) -> "ImuNoise":
+        return cls(**imu)
 
 
 class ImuModel:

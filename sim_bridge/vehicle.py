@@ -8,6 +8,7 @@ import numpy as np
 
 from autopilot.hal import BatterySample, ImuSample, PoseSample
 from dotpaint import frames
+from dotpaint.scenario import load_scenario
 from sim_bridge import world
 from sim_bridge.battery import Battery, BatteryParams
 from sim_bridge.paint import Mark, PaintRecorder
@@ -33,7 +34,7 @@ class SimVehicle:
         self.data = mujoco.MjData(self.model)
         mujoco.mj_forward(self.model, self.data)
         self.rng = np.random.default_rng(seed)
-        self.imu_model = ImuModel(imu_noise or ImuNoise(), self.rng)
+        self.imu_model = ImuModel(imu_noise or ImuNoise.from_section(load_scenario("flat").section("imu")), self.rng)
         self.battery = Battery(battery or BatteryParams())
         self.paint = PaintRecorder()
         self._pad = self.model.geom("pad").id

@@ -10,11 +10,8 @@ take-off (R_rho of that sortie), with
 * latency (the pose is stamped with the time its image was taken);
 * tracking loss now and then (no output for a while).
 
-Defaults and where they come from (Engel, Sturm, Cremers 2012/2014, the
-tum_ardrone PTAM the paper used): video at ~30 Hz with ~0.1 s delay;
-centimetre noise at 1-2 m; scale estimated to a few percent.  The drift
-rate is set so that the paper's own estimator reproduces its PTAM column
-of Table 1 (calibration, see README).  Reaches the mission computer as
+Every parameter lives in the scenario file's [vo] section
+(``dotpaint/data/scenarios/flat.toml``: defaults and where they come from).  Reaches the mission computer as
 MAVLink ODOMETRY from compid 197 (MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY) on
 the API link, frame LOCAL_FRD, ``reset_counter`` counting re-initialisations.
 """
@@ -31,15 +28,23 @@ from dotpaint import frames
 
 @dataclass(frozen=True)
 class VoParams:
-    rate_hz: float = 30.0
-    latency_s: float = 0.10
-    noise_m: float = 0.008
-    noise_yaw_rad: float = math.radians(0.2)
-    drift_m_per_sqrt_s: float = 0.0025  # position bias random walk (calibrated: paper+vo ~ its Table 1)
-    drift_yaw_rad_per_sqrt_s: float = math.radians(0.01)
-    scale_sigma: float = 0.01  # map scale error per initialisation, 1 sigma
-    loss_rate_per_s: float = 1.0 / 120.0  # tracking lost on average every 2 minutes
-    loss_duration_s: tuple[float, float] = (0.3, 1.2)
+    """The tracker model's parameters: section [vo] of the scenario file (defaults and sources there)."""
+
+    rate_hz: float
+    latency_s: float
+    noise_m: float
+    noise_yaw_rad: float
+    drift_m_per_sqrt_s: float
+    drift_yaw_rad_per_sqrt_s: float
+    scale_sigma: float
+    loss_rate_per_s: float
+    loss_duration_s: tuple[float, float]
+
+    @classmethod
+    def from_section(cls, vo: dict) -> "VoParams":
+        return cls(vo["rate_hz"], vo["latency_s"], vo["noise_m"], math.radians(vo["noise_yaw_deg"]),
+                   vo["drift_m_per_sqrt_s"], math.radians(vo["drift_yaw_deg_per_sqrt_s"]), vo["scale_sigma"],
+                   vo["loss_rate_per_s"], (vo["loss_min_s"], vo["loss_max_s"]))
 
 
 @dataclass

@@ -22,6 +22,7 @@ import zenoh
 from dotpaint import bus
 from dotpaint.drawing import DrawingError, default_drawing_path, load_drawing
 from dotpaint.px4 import LinkPorts
+from dotpaint.scenario import ScenarioError, load_scenario
 from tools import results
 
 STOP_GRACE_S = 5.0
@@ -29,10 +30,10 @@ STOP_GRACE_S = 5.0
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="dotpaint run", description=__doc__)
-    p.add_argument("--scenario", default="flat", choices=["flat"])
+    p.add_argument("--scenario", default="flat", help="flat, or a scenario file (TOML, read over flat.toml)")
     p.add_argument("--gamma", type=float, default=10.0, help="true placement angle error, degrees")
-    p.add_argument("--delta-x", type=float, default=0.0, help="true placement offset x in R_w, m")
-    p.add_argument("--delta-y", type=float, default=-1.1, help="true placement offset y in R_w, m")
+    p.add_argument("--delta-x", type=float, help="true placement offset x in R_w, m (default: the scenario's)")
+    p.add_argument("--delta-y", type=float, help="true placement offset y in R_w, m (default: the scenario's)")
     p.add_argument("--estimator", default="paper", choices=["none", "paper", "best"])
     p.add_argument("--localization", default="gt", choices=["gt", "vo"],
                    help="gt: ground truth in R_rho (the paper's GT case); vo: tracker model + EKF (its PTAM case)")
@@ -41,9 +42,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--instance", type=int, default=0, help="vehicle instance: shifts every port")
     p.add_argument("--out", default="runs/latest", help="result folder")
     p.add_argument("--timeout", type=float, default=3600.0, help="wall-clock limit, s")
-    p.add_argument("--battery-capacity", type=float, default=1000.0,
-                   help="pack capacity, mAh (1000: ~8 min sorties as the paper's, >= 2 for the 140 dots)")
-    p.add_argument("--swap-time", type=float, default=30.0, help="battery swap time on the pad, simulated s")
+    p.add_argument("--battery-capacity", type=float,
+                   help="pack capacity, mAh (default: the scenario's, 1000: ~8 min sorties as the paper's)")
+    p.add_argument("--swap-time", type=float, help="battery swap time on the pad, simulated s (default: the scenario's)")
     p.add_argument("--max-restarts", type=int, default=3, help="restart a dead mission computer this often")
     p.add_argument("--quiet", action="store_true")
     return p.parse_args(argv)
@@ -95,9 +96,13 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # run the finally below: no orphan processes
     try:
         load_drawing(args.drawing)  # fail before starting anything
-    except DrawingError as exc:
+        world = load_scenario(args.scenario)
+    except (DrawingError, ScenarioError) as exc:
         print(f"dotpaint run: error: {exc}", file=sys.stderr)
         return 2
+    for attr, section, key in (("delta_x", "placement", "delta_x_m"), ("delta_y", "placement", "delta_y_m")):
+        if getattr(args, attr) is None:
+            setattr(args, attr, world.get(section, key))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     ports = LinkPorts.for_instance(args.instance)
@@ -112,8 +117,9 @@ def main(argv: list[str] | None = None) -> int:
                "--delta-x", str(args.delta_x), "--delta-y", str(args.delta_y), "--seed", str(args.seed),
                "--instance", str(args.instance), "--zenoh-port", str(sim_zport), "--vehicle", vehicle,
                "--state-dir", str(out / "vehicle"), "--tlog", str(out / "flight.tlog"),
-               "--battery-capacity", str(args.battery_capacity), "--swap-time", str(args.swap_time),
-               "--localization", args.localization],
+               "--localization", args.localization,
+               *(["--battery-capacity", str(args.battery_capacity)] if args.battery_capacity else []),
+               *(["--swap-time", str(args.swap_time)] if args.swap_time is not None else [])],
               out / "sim.log"),
         spawn(mission_cmd, out / "mission.log"),
     ]
