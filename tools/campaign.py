@@ -30,6 +30,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--out", default="runs/campaign")
     p.add_argument("--first-instance", type=int, default=30)
+    p.add_argument("--render-only", action="store_true", help="run nothing: tabulate what --out holds")
     p.add_argument("--rerun", nargs="*", default=[], metavar="CASE",
                    help="run these cases again even where --out already holds their reports (others resume)")
     return p.parse_args(argv)
@@ -92,6 +93,8 @@ def main(argv: list[str] | None = None) -> int:
             grid.append((g, c, sd))
         else:
             results.append(done)
+    if args.render_only:
+        grid = []
     print(f"{len(results)} runs already done in {out}, {len(grid)} to run", flush=True)
     with ThreadPoolExecutor(args.jobs) as pool:
         futures = {}
