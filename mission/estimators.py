@@ -174,15 +174,22 @@ class WallPlaneEstimator(NoEstimator):
     def __init__(self, initial: RigidEstimate):
         super().__init__(initial)
         self._contacts: list[np.ndarray] = []
+        self._gamma_known = False
 
     def add_contact(self, ref_w: np.ndarray, contact_rho: np.ndarray) -> RigidEstimate:
-        """Line fit once the contacts span ``min_span_m``; before that only delta_y moves
-        (two neighbouring dots would give a line in any direction)."""
+        """Line fit once the contacts span ``min_span_m``; before that only delta_y moves, and
+        only once gamma has been fitted (in an earlier frame): two neighbouring dots give a line
+        in any direction, and one contact's depth seen with the wrong gamma misplaces the wall
+        by span x tan(gamma) at the far end (0.5 m at 15 deg: waiting points inside it)."""
         self._contacts.append(np.asarray(contact_rho, float)[:2])
         pts = np.array(self._contacts)
         gamma = self._estimate.gamma_rad
         along = np.array([math.cos(gamma), -math.sin(gamma)])
-        if len(pts) >= 2 and np.ptp(pts @ along) >= self.min_span_m:
+        spread = len(pts) >= 2 and np.ptp(pts @ along) >= self.min_span_m
+        if not spread and not self._gamma_known:
+            return self._estimate  # the nominal guess, as eq. (2) for the first contact
+        if spread:
+            self._gamma_known = True
             centred = pts - pts.mean(axis=0)
             _, _, vt = np.linalg.svd(centred, full_matrices=False)
             normal = np.array([-vt[0, 1], vt[0, 0]])  # perpendicular to the principal direction

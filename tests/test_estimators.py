@@ -111,6 +111,14 @@ def test_best_fits_the_wall_plane_and_keeps_the_unobservable_offset(gamma_deg):
 def test_best_waits_for_spread_contacts_before_turning():
     from mission.estimators import WallPlaneEstimator
     est = WallPlaneEstimator(NOMINAL)
+    e = est.add_contact(np.array([-2.0, 0, 1]), np.array([-2.0, 1.35, 1.0]))
+    assert e == NOMINAL  # one contact, gamma unknown: the nominal guess stays (the far end could be 0.5 m off)
+    e = est.add_contact(np.array([2.0, 0, 1]), np.array([2.0, 0.30, 1.0]))
+    assert e.gamma_rad == pytest.approx(math.atan2(1.05, 4.0))
+    est.new_frame()
+    g = e.gamma_rad
     est.add_contact(np.array([0.0, 0, 1]), np.array([0.00, 0.80, 1.0]))
     e = est.add_contact(np.array([0.01, 0, 1]), np.array([0.01, 0.83, 1.0]))  # 1 cm apart, 3 cm deeper
-    assert e.gamma_rad == 0.0 and e.delta_w[1] == pytest.approx(-0.815)
+    assert e.gamma_rad == g  # neighbours do not turn the wall; the depth follows them
+    normal = np.array([math.sin(g), math.cos(g)])
+    assert e.delta_w[1] == pytest.approx(-np.mean(np.array([[0.0, 0.80], [0.01, 0.83]]) @ normal))
