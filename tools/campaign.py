@@ -71,13 +71,16 @@ def cell(values: list[float]) -> str:
     return f"{statistics.mean(values):.2f} ± {statistics.stdev(values):.2f}"
 
 
-def table(results: list[dict], cases: list[str], gammas: list[float], key: str = "rmse_cm") -> str:
-    head = "| γ (deg) | " + " | ".join(cases) + " | paper: est.+PTAM | paper: est.+GT | paper: none+GT |"
-    lines = [head, "|" + "---|" * (len(cases) + 4)]
+def table(results: list[dict], cases: list[str], gammas: list[float], key: str = "rmse_cm",
+          with_paper: bool = True) -> str:
+    paper_head = " | paper: est.+PTAM | paper: est.+GT | paper: none+GT" if with_paper else ""
+    lines = ["| γ (deg) | " + " | ".join(cases) + paper_head + " |",
+             "|" + "---|" * (len(cases) + 1 + 3 * with_paper)]
     for g in gammas:
-        ours = [cell([r[key] for r in results if r["gamma"] == g and r["case"] == c and key in r]) for c in cases]
-        paper = PAPER_TABLE_1.get(int(g), ("", "", ""))
-        lines.append(f"| {g:+g} | " + " | ".join(ours) + " | " + " | ".join(str(v) for v in paper) + " |")
+        ours = [cell([r[key] for r in results if r["gamma"] == g and r["case"] == c and r.get(key) is not None])
+                for c in cases]
+        paper = " | " + " | ".join(str(v) for v in PAPER_TABLE_1.get(int(g), ("", "", ""))) if with_paper else ""
+        lines.append(f"| {g:+g} | " + " | ".join(ours) + paper + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -111,7 +114,10 @@ def main(argv: list[str] | None = None) -> int:
     seeds = ", ".join(map(str, args.seeds))
     md = (f"RMSE of dot positions (cm), mean ± std over seeds {seeds}; flat wall, delta = [0, -1.1, 0] m, "
           f"141 dots (142 for best).\n\n" + table(results, args.cases, args.gammas)
-          + "\nLocaliser error at contacts (RMSE, cm):\n\n" + table(results, args.cases, args.gammas, "localizer_rmse_cm"))
+          + "\nLocaliser error at contacts (RMSE, cm):\n\n"
+          + table(results, args.cases, args.gammas, "localizer_rmse_cm", with_paper=False)
+          + "\nIts part along the wall and vertical (what no flat-wall contact reveals: a floor for any estimator):\n\n"
+          + table(results, args.cases, args.gammas, "localizer_in_wall_plane_rmse_cm", with_paper=False))
     failed = [r for r in results if r["exit"] != 0]
     md += "\nRuns that did not paint every dot exactly once: " + (
         ", ".join(f"γ={r['gamma']:+g} {r['case']} seed {r['seed']} ({r.get('message', '')})" for r in failed)
