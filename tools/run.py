@@ -66,10 +66,16 @@ class Progress:
     def on_status(self, sample: zenoh.Sample) -> None:
         status = bus.decode(bus.MissionStatus, sample.payload.to_string())
         self.status = status
-        if not self.quiet and (status.dots_painted != self._last_print or status.phase in ("complete", "failed")):
+        final = status.phase in ("complete", "failed")
+        if not self.quiet and (status.dots_painted != self._last_print or final):
+            if not (sys.stdout.isatty() or final or status.dots_painted % 10 == 0):
+                return  # a log, not a terminal: a line every ten dots
             self._last_print = status.dots_painted
-            print(f"\r[{status.time_s:7.1f} s sim] {status.phase:<10} {status.dots_painted:4d}/{status.dots_planned} dots",
-                  end="" if status.phase not in ("complete", "failed") else "\n", flush=True)
+            line = f"[{status.time_s:7.1f} s sim] {status.phase:<10} {status.dots_painted:4d}/{status.dots_planned} dots"
+            if sys.stdout.isatty():
+                print("\r" + line, end="\n" if final else "", flush=True)
+            else:
+                print(line, flush=True)
         if status.phase in ("complete", "failed"):
             self.done.set()
 
