@@ -148,7 +148,7 @@ class Commander:
         if frame == 8:  # MAV_FRAME_BODY_NED: body-yaw-aligned, origin at the vehicle
             c, s = math.cos(self._yaw(self._pose)), math.sin(self._yaw(self._pose))
             rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-            pos, vel = rot @ pos + self._pose.position_ned_m, rot @ vel
+            pos, vel = rot @ pos + here, rot @ vel
         elif frame != 1:
             return  # only LOCAL_NED and BODY_NED are accepted, as PX4
         self.offboard = OffboardTarget(now_s, type_mask, pos, vel, yaw, yaw_rate)

@@ -290,9 +290,9 @@ class AutopilotNode:
     def _mission_progress(self) -> None:
         for kind, seq in self.commander.mission_events:
             if kind == "reached":
-                self.send_all(lambda mav: mav.mission_item_reached_encode(seq))
+                self.send_all(lambda mav, s=seq: mav.mission_item_reached_encode(s))
             else:
-                self.send_all(lambda mav: mav.mission_current_encode(seq))
+                self.send_all(lambda mav, s=seq: mav.mission_current_encode(s))
         self.commander.mission_events.clear()
 
     def _battery_failsafe(self) -> None:

@@ -150,10 +150,10 @@ class MissionComputer:
     # -- outputs --------------------------------------------------------------
     def tick(self, now_s: float) -> None:
         setpoint = self.mission.tick(now_s)
-        for kind, seq in self.mission.events:
+        for seq in self.mission.reached:
             self.link.send(self.link.mav.mission_item_reached_encode(seq))
             self.link.send(self.link.mav.mission_current_encode(seq))
-        self.mission.events.clear()
+        self.mission.reached.clear()
         if now_s - self._last_heartbeat_vehicle >= HEARTBEAT_S:
             self._last_heartbeat_vehicle = now_s
             self._heartbeat()

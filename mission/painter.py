@@ -91,7 +91,7 @@ class PaintMission:
         self._settled_since: float | None = None
         self._hold = np.zeros(3)
         self._config_step = 0
-        self.events: list[tuple[str, int]] = []  # (kind, item_seq) for MAVLink progress
+        self.reached: list[int] = []  # item seqs painted since the last tick (MISSION_ITEM_REACHED)
 
     # -- inputs --------------------------------------------------------------
     def load(self, plan: list[PlannedDot]) -> None:
@@ -172,7 +172,6 @@ class PaintMission:
             self._config_step += 1
         elif self.vehicle.armed and self.vehicle.landed_state == LANDED_IN_AIR:
             self._hold = self.vehicle.position_rho_m.copy()  # resumed in flight: take over where it hovers
-            self.commands.pending = None
             self._enter(Phase.OFFBOARD, now_s)
         else:
             self._arm(now_s)
@@ -252,7 +251,6 @@ class PaintMission:
         if mode == Px4Mode.OFFBOARD or now_s - self._since_s < 1.0:
             return False
         self.detector.disarm()
-        self.commands.pending = None  # whatever was acknowledged before does not hold any more
         if mode in (Px4Mode.RTL, Px4Mode.LAND):
             self.message = f"autopilot {mode.name} during dot {self.current}: resuming after a battery swap"
             self._enter(Phase.SORTIE_END, now_s)
@@ -315,7 +313,7 @@ class PaintMission:
         self.publisher.dot(state)
         self._publish_estimate(estimate, time_s)
         if dot.item_seq is not None:
-            self.events.append(("reached", dot.item_seq))
+            self.reached.append(dot.item_seq)
         self._hold = contact - self.config.retreat_distance_m * self.estimator.approach_direction_rho()
         self._enter(Phase.RETREAT, time_s)
 
@@ -351,6 +349,8 @@ class PaintMission:
             self.commands.send(now_s, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH)
 
     def _enter(self, phase: Phase, now_s: float) -> None:
+        if phase == Phase.OFFBOARD:
+            self.commands.pending = None  # an earlier mode switch's ACK says nothing about this one
         self.phase = phase
         self._since_s = now_s
         self.publish_status(now_s)

@@ -1,6 +1,5 @@
 """The virtual autopilot, message for message, as a PX4 SITL client sees it (pymavlink over UDP)."""
 import math
-import os
 import struct
 import time
 

@@ -23,6 +23,12 @@ MATCH_AFTER_S = 0.1
 CSV_HEADER = ["index", "kind", "ref_x_m", "ref_y_m", "ref_z_m", "hit_x_m", "hit_y_m", "hit_z_m", "painted"]
 
 
+def rms_cm(errors_m) -> float:
+    """Root mean square of lengths in metres, in centimetres (NaN when there are none)."""
+    errors = list(errors_m)
+    return float(100.0 * math.sqrt(np.mean(np.square(errors)))) if errors else math.nan
+
+
 @dataclass
 class ScoredDot:
     index: int
@@ -48,12 +54,10 @@ class Score:
         return self.painted == len(self.dots) and not self.stray_marks
 
     def localizer_rmse_cm(self) -> float:
-        errors = [d.localizer_error_m for d in self.dots if d.localizer_error_m is not None]
-        return float(100.0 * math.sqrt(np.mean(np.square(errors)))) if errors else math.nan
+        return rms_cm(d.localizer_error_m for d in self.dots if d.localizer_error_m is not None)
 
     def rmse_cm(self) -> float:
-        errors = [np.linalg.norm(d.hit_w - d.ref_w) for d in self.dots if d.kind == "drawing" and d.hit_w is not None]
-        return float(100.0 * math.sqrt(np.mean(np.square(errors)))) if errors else math.nan
+        return rms_cm(np.linalg.norm(d.hit_w - d.ref_w) for d in self.dots if d.kind == "drawing" and d.hit_w is not None)
 
 
 def match_marks(dots: list[bus.DotState], marks: list[bus.PaintMark]) -> Score:
@@ -93,15 +97,15 @@ def rmse_cm_from_csv(path: Path) -> float:
                 ref = np.array([float(row[f"ref_{a}_m"]) for a in "xyz"])
                 hit = np.array([float(row[f"hit_{a}_m"]) for a in "xyz"])
                 errors.append(np.linalg.norm(hit - ref))
-    return float(100.0 * math.sqrt(np.mean(np.square(errors)))) if errors else math.nan
+    return rms_cm(errors)
 
 
 def localizer_in_wall_plane_rmse_cm(score: Score, gamma_rad: float) -> float:
     """The localiser's error at contacts along the wall and vertically: what no flat-wall
     contact can reveal, hence a floor for any estimator on that localisation."""
     normal = np.array([math.sin(gamma_rad), math.cos(gamma_rad), 0.0])  # wall normal in R_rho
-    errs = [v - (v @ normal) * normal for v in (d.localizer_error_rho for d in score.dots) if v is not None]
-    return float(100.0 * math.sqrt(np.mean([e @ e for e in errs]))) if errs else math.nan
+    return rms_cm(np.linalg.norm(v - (v @ normal) * normal) for v in (d.localizer_error_rho for d in score.dots)
+                  if v is not None)
 
 
 def write_localizer_csv(path: Path, score: Score, gamma_rad: float) -> None:
