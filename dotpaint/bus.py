@@ -8,6 +8,7 @@ key                                kind        payload
 ``NS/mission/dot/<index>``         put         :class:`DotState`
 ``NS/mission/estimate``            put         :class:`WallEstimate`
 ``NS/mission/status``              put         :class:`MissionStatus`
+``NS/mission/wall_model``          put         :class:`WallModel`
 ``NS/mission/state``               queryable   :class:`MissionSnapshot`
 ``NS/sim/paint/<mark>``            put         :class:`PaintMark`
 ``NS/sim/paint``                   queryable   list of :class:`PaintMark`
@@ -44,6 +45,10 @@ def status_key(vehicle: str) -> str:
     return f"{namespace(vehicle)}/mission/status"
 
 
+def wall_model_key(vehicle: str) -> str:
+    return f"{namespace(vehicle)}/mission/wall_model"
+
+
 def mission_state_key(vehicle: str) -> str:
     return f"{namespace(vehicle)}/mission/state"
 
@@ -67,6 +72,7 @@ class DotState:
     painted: bool = False
     contact_rho: list[float] | None = None  # localisation at contact, R_rho (m)
     contact_time_s: float | None = None  # simulated/vehicle time of contact
+    contact_psi_rad: float | None = None  # the drone's yaw in R_rho then (counter-clockwise)
     sortie: int = 0
 
 
@@ -77,6 +83,25 @@ class WallEstimate:
     delta_x_m: float
     delta_y_m: float
     gamma_deg: float
+    contacts_used: int
+    time_s: float
+
+
+@dataclass
+class WallSegmentModel:
+    """One estimated flat segment of the wall surface, in R_w (x-y plane, m)."""
+
+    start_w: list[float]  # left end (smaller x_w)
+    end_w: list[float]
+    angle_deg: float  # as dotpaint.wall: 0 = parallel to x_w, same sense as gamma
+    contacts: int
+
+
+@dataclass
+class WallModel:
+    """The mission computer's model of the wall (the paper's Figure 16), left to right."""
+
+    segments: list[WallSegmentModel]
     contacts_used: int
     time_s: float
 
@@ -99,6 +124,7 @@ class MissionSnapshot:
     status: MissionStatus
     estimate: WallEstimate | None
     dots: list[DotState] = field(default_factory=list)
+    wall_model: WallModel | None = None
 
 
 @dataclass
@@ -127,7 +153,11 @@ def from_dict(cls: type[T], data: dict) -> T:
             status=MissionStatus(**data["status"]),
             estimate=WallEstimate(**data["estimate"]) if data.get("estimate") else None,
             dots=[DotState(**d) for d in data.get("dots", [])],
+            wall_model=from_dict(WallModel, data["wall_model"]) if data.get("wall_model") else None,
         )
+    if cls is WallModel:
+        return WallModel([WallSegmentModel(**s) for s in data["segments"]], data["contacts_used"],  # type: ignore[return-value]
+                         data["time_s"])
     names = {f.name for f in fields(cls)}  # type: ignore[arg-type]
     return cls(**{k: v for k, v in data.items() if k in names})
 

@@ -12,7 +12,10 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-BUILTIN = ("flat", "open")
+from dotpaint.wall import PROJECTIONS, WallGeometry
+
+BUILTIN = ("flat", "open", "wall3-m10-0-p10", "wall3-m15-0-p15", "wall3-p10-0-p10", "wall3-m10-0-m10")
+WALL_MODELS = ("flat", "segments")
 
 
 class ScenarioError(ValueError):
@@ -22,13 +25,36 @@ class ScenarioError(ValueError):
 @dataclass(frozen=True)
 class Scenario:
     name: str
-    values: dict[str, dict[str, float | bool]]  # section -> key -> value
+    values: dict[str, dict[str, float | bool | str | list]]  # section -> key -> value
+    source: str = "flat.toml"  # the file the values were read from, for error messages
 
     def section(self, name: str) -> dict[str, float | bool]:
         return dict(self.values[name])
 
     def get(self, section: str, key: str):
         return self.values[section][key]
+
+    def wall(self) -> WallGeometry:
+        w = self.values["wall"]
+        try:
+            return WallGeometry.from_lists(w["segment_widths_m"], w["segment_angles_deg"])
+        except ValueError as exc:
+            raise ScenarioError(f"{self.source}: [wall] {exc}") from None
+
+
+def _check_value(path: Path, section: str, key: str, value, expected: type):
+    if expected is float and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if not isinstance(value, expected):
+        raise ScenarioError(f"{path}: [{section}] {key}: expected {expected.__name__}, got {value!r}")
+    if expected is list:
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            raise ScenarioError(f"{path}: [{section}] {key}: expected a list of numbers, got {value!r}")
+        value = [float(v) for v in value]
+    choices = {("wall", "model"): WALL_MODELS, ("wall", "projection"): PROJECTIONS}.get((section, key))
+    if choices is not None and value not in choices:
+        raise ScenarioError(f"{path}: [{section}] {key}: {value!r} is not one of {', '.join(choices)}")
+    return value
 
 
 def _builtin_path(name: str) -> Path:
@@ -58,10 +84,7 @@ def load_scenario(spec: str) -> Scenario:
         for key, value in keys.items():
             if key not in base[section]:
                 raise ScenarioError(f"{path}: [{section}] {key}: unknown key")
-            expected = type(base[section][key])
-            if expected is float and isinstance(value, int) and not isinstance(value, bool):
-                value = float(value)
-            if not isinstance(value, expected):
-                raise ScenarioError(f"{path}: [{section}] {key}: expected {expected.__name__}, got {value!r}")
-            merged[section][key] = value
-    return Scenario(spec if spec in BUILTIN else path.stem, merged)
+            merged[section][key] = _check_value(path, section, key, value, type(base[section][key]))
+    scenario = Scenario(spec if spec in BUILTIN else path.stem, merged, str(path))
+    scenario.wall()  # refuse a bad wall before anything starts
+    return scenario

@@ -31,7 +31,7 @@ from typing import Protocol
 
 import numpy as np
 
-from dotpaint import frames
+from dotpaint import bus, frames
 
 
 @dataclass(frozen=True)
@@ -68,19 +68,22 @@ def fit_rigid_2d(contacts_rho: np.ndarray, refs_w: np.ndarray, weights: np.ndarr
 
 class WallEstimator(Protocol):
     name: str
-    registration_dots: int  # extra dots painted before the drawing, far apart along the wall
+    registration_sides: tuple[str, ...]  # extra dots painted first, beyond the drawing's "left"/"right" end
 
     def estimate(self) -> RigidEstimate: ...
 
-    def add_contact(self, ref_w: np.ndarray, contact_rho: np.ndarray) -> RigidEstimate: ...
+    def add_contact(self, ref_w: np.ndarray, contact_rho: np.ndarray, psi_rad: float = 0.0) -> RigidEstimate:
+        """A contact: the drone's centre at ``contact_rho`` with yaw ``psi_rad`` touched the wall
+        while aiming at ``ref_w``."""
+        ...
 
     def target_rho(self, ref_w: np.ndarray) -> np.ndarray: ...
 
-    def yaw_reference_rad(self) -> float:
-        """psi_r in R_rho (counter-clockwise about z)."""
+    def yaw_reference_rad(self, ref_w: np.ndarray) -> float:
+        """psi_r in R_rho (counter-clockwise about z) for painting the dot ``ref_w``."""
         ...
 
-    def approach_direction_rho(self) -> np.ndarray:
+    def approach_direction_rho(self, ref_w: np.ndarray) -> np.ndarray:
         """Unit vector the drone flies along, from the waiting point into the wall."""
         ...
 
@@ -88,12 +91,16 @@ class WallEstimator(Protocol):
         """The odometry restarted (a new sortie's R_rho): contacts so far were in another frame."""
         ...
 
+    def wall_model(self, time_s: float) -> bus.WallModel | None:
+        """The estimated segments of the wall surface in R_w, if this estimator builds them."""
+        ...
+
 
 class NoEstimator:
     """Eq. (2) with the operator's nominal placement only."""
 
     name = "none"
-    registration_dots = 1
+    registration_sides: tuple[str, ...] = ("left",)
 
     def __init__(self, initial: RigidEstimate):
         self._estimate = initial
@@ -102,7 +109,7 @@ class NoEstimator:
     def estimate(self) -> RigidEstimate:
         return self._estimate
 
-    def add_contact(self, ref_w: np.ndarray, contact_rho: np.ndarray) -> RigidEstimate:
+    def add_contact(self, ref_w: np.ndarray, contact_rho: np.ndarray, psi_rad: float = 0.0) -> RigidEstimate:
         self.contacts += 1
         return self._estimate
 
@@ -110,14 +117,17 @@ class NoEstimator:
         e = self.estimate()
         return frames.wall_to_rho(ref_w, e.delta_w, e.gamma_rad)
 
-    def yaw_reference_rad(self) -> float:
+    def yaw_reference_rad(self, ref_w: np.ndarray) -> float:
         return -self.estimate().gamma_rad
 
-    def approach_direction_rho(self) -> np.ndarray:
+    def approach_direction_rho(self, ref_w: np.ndarray) -> np.ndarray:
         return np.array([0.0, 1.0, 0.0])  # +y_rho, as the paper (section 3.2)
 
     def new_frame(self) -> None:
         """The paper keeps its estimate and contacts across resets (section 3.3)."""
+
+    def wall_model(self, time_s: float) -> bus.WallModel | None:
+        return None
 
 
 class PaperEstimator(NoEstimator):
@@ -133,7 +143,7 @@ class PaperEstimator(NoEstimator):
         self._contacts: list[np.ndarray] = []
         self._refs: list[np.ndarray] = []
 
-    def add_contact(self, ref_w: np.ndarray, contact_rho: np.ndarray) -> RigidEstimate:
+    def add_contact(self, ref_w: np.ndarray, contact_rho: np.ndarray, psi_rad: float = 0.0) -> RigidEstimate:
         self._contacts.append(np.asarray(contact_rho, float))
         self._refs.append(np.asarray(ref_w, float))
         if len(self._contacts) >= 2:
@@ -168,7 +178,7 @@ class WallPlaneEstimator(NoEstimator):
     """
 
     name = "best"
-    registration_dots = 2
+    registration_sides = ("left", "right")
     min_span_m = 1.0  # contacts this far apart along the wall before their line decides gamma
 
     def __init__(self, initial: RigidEstimate):
@@ -176,7 +186,7 @@ class WallPlaneEstimator(NoEstimator):
         self._contacts: list[np.ndarray] = []
         self._gamma_known = False
 
-    def add_contact(self, ref_w: np.ndarray, contact_rho: np.ndarray) -> RigidEstimate:
+    def add_contact(self, ref_w: np.ndarray, contact_rho: np.ndarray, psi_rad: float = 0.0) -> RigidEstimate:
         """Line fit once the contacts span ``min_span_m``; before that only delta_y moves, and
         only once gamma has been fitted (in an earlier frame): two neighbouring dots give a line
         in any direction, and one contact's depth seen with the wrong gamma misplaces the wall
@@ -202,19 +212,9 @@ class WallPlaneEstimator(NoEstimator):
         self._estimate = RigidEstimate(delta, gamma, len(pts))
         return self._estimate
 
-    def approach_direction_rho(self) -> np.ndarray:
+    def approach_direction_rho(self, ref_w: np.ndarray) -> np.ndarray:
         g = self._estimate.gamma_rad
         return np.array([math.sin(g), math.cos(g), 0.0])
 
     def new_frame(self) -> None:
         self._contacts = []
-
-
-ESTIMATORS = {cls.name: cls for cls in (NoEstimator, PaperEstimator, WallPlaneEstimator)}
-
-
-def make_estimator(name: str, initial: RigidEstimate) -> WallEstimator:
-    try:
-        return ESTIMATORS[name](initial)
-    except KeyError:
-        raise ValueError(f"unknown estimator '{name}', choose from {sorted(ESTIMATORS)}") from None

@@ -26,7 +26,9 @@ from dotpaint.lifecycle import stop_on_signals
 from dotpaint.px4 import API_REMOTE_PORT, MISSION_COMPUTER_COMPID, TYPE_MASK_POSITION_YAW, TYPE_MASK_VELOCITY_YAW
 from mission.commands import CommandSender
 from mission.drawing_upload import DrawingReceiver
-from mission.estimators import ESTIMATORS, RigidEstimate, make_estimator
+from dotpaint.wall import PROJECTIONS
+from mission.estimator_choice import ESTIMATORS, WALL_MODELS, make_estimator
+from mission.estimators import RigidEstimate
 from mission.journal import Journal
 from mission.localizer import VioLocalizer
 from mission.link import VehicleLink, mavlink
@@ -43,7 +45,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="dotpaint mission", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--url", default=f"udpin:127.0.0.1:{API_REMOTE_PORT}", help="pymavlink URL of the autopilot link")
-    p.add_argument("--estimator", default="paper", choices=sorted(ESTIMATORS))
+    p.add_argument("--estimator", default="paper", choices=ESTIMATORS)
+    p.add_argument("--wall-model", default="flat", choices=WALL_MODELS,
+                   help="what the operator knows: a flat wall, or flat segments of unknown number and angles")
+    p.add_argument("--projection", default="viewer", choices=PROJECTIONS,
+                   help="desired dot positions on a segmented wall: viewer (paper eq. 15) or fresco (unrolled)")
+    p.add_argument("--pad-reach", type=float, default=0.30,
+                   help="distance from the centre of gravity to the pad's touching surface along +y_b, m")
     p.add_argument("--nominal-distance", type=float, default=1.1, help="d: operator told to stand d m from O_w")
     p.add_argument("--home-height", type=float, default=0.04, help="height of the drone's CoG on the home pad, m")
     p.add_argument("--standoff", type=float, default=PainterConfig.standoff_m, help="Delta, m")
@@ -80,7 +88,8 @@ class MissionComputer:
                                return_battery_fraction=args.return_battery)
         self.journal = Journal(args.journal) if args.journal else None
         saved = self.journal.load() if self.journal else None
-        self.mission = PaintMission(config, make_estimator(args.estimator, initial), self.commands,
+        estimator = make_estimator(args.estimator, initial, args.wall_model, args.projection, args.pad_reach)
+        self.mission = PaintMission(config, estimator, self.commands,
                                     self.publisher, self.vehicle, self.journal, odometry_resets=self.localizer is not None)
         self.receiver = DrawingReceiver(self.link.send, self.link.mav)
         if saved is not None:
@@ -111,7 +120,7 @@ class MissionComputer:
         elif kind.startswith("MISSION_") and getattr(msg, "target_component", None) == MISSION_COMPUTER_COMPID:
             self.receiver.handle(msg)
             if self.receiver.dots is not None and not self.mission.running and not self.receiver.locked:
-                self.mission.load(build_plan(self.receiver.dots, self.mission.estimator.registration_dots))
+                self.mission.load(build_plan(self.receiver.dots, self.mission.estimator.registration_sides))
         elif kind == "COMMAND_LONG" and msg.target_component == MISSION_COMPUTER_COMPID:
             self._command(msg)
         return None

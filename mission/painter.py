@@ -112,7 +112,8 @@ class PaintMission:
             if self.odometry_resets and sortie is not None and self.states[index].sortie != sortie:
                 self.estimator.new_frame()
             sortie = self.states[index].sortie
-            self.estimator.add_contact(self.plan[index].ref_w, np.array(self.states[index].contact_rho))
+            state = self.states[index]
+            self.estimator.add_contact(self.plan[index].ref_w, np.array(state.contact_rho), state.contact_psi_rad or 0.0)
         if self.odometry_resets and sortie is not None and sortie != saved.sortie:
             self.estimator.new_frame()
         self.sortie = saved.sortie
@@ -120,6 +121,7 @@ class PaintMission:
         for s in self.states:
             self.publisher.dot(s)
         self._publish_estimate(self.estimator.estimate(), now_s)
+        self._publish_wall_model(now_s)
         self.current = next((s.index for s in self.states if not s.painted), len(self.states))
         if self.current >= len(self.states):
             self.message = "resumed from journal: every dot already painted"
@@ -221,7 +223,7 @@ class PaintMission:
     def _tick_approach(self, now_s: float) -> None:
         if self._interrupted(now_s):
             return
-        direction = self.estimator.approach_direction_rho()
+        direction = self.estimator.approach_direction_rho(self._ref())
         travelled = (self.vehicle.position_rho_m - self._waiting_point()) @ direction
         if travelled > self.config.standoff_m + self.config.approach_overshoot_m:
             self.detector.disarm()
@@ -267,16 +269,19 @@ class PaintMission:
             self._enter(Phase.COMPLETE, now_s)
 
     # -- helpers -------------------------------------------------------------
+    def _ref(self) -> np.ndarray:
+        return self.plan[min(self.current, len(self.plan) - 1)].ref_w
+
     def _target(self) -> np.ndarray:
-        return self.estimator.target_rho(self.plan[self.current].ref_w)
+        return self.estimator.target_rho(self._ref())
 
     def _waiting_point(self) -> np.ndarray:
-        return self._target() - self.config.standoff_m * self.estimator.approach_direction_rho()
+        return self._target() - self.config.standoff_m * self.estimator.approach_direction_rho(self._ref())
 
     def _arrived(self, now_s: float, point: np.ndarray) -> bool:
         v, c = self.vehicle, self.config
         close = (np.linalg.norm(v.position_rho_m - point) < c.arrive_tolerance_m and v.speed_mps() < c.arrive_speed_mps
-                 and yaw_error_rad(v.psi_rad, self.estimator.yaw_reference_rad()) < c.arrive_yaw_tolerance_rad)
+                 and yaw_error_rad(v.psi_rad, self.estimator.yaw_reference_rad(self._ref())) < c.arrive_yaw_tolerance_rad)
         if not close:
             self._settled_since = None
             return False
@@ -305,16 +310,18 @@ class PaintMission:
         state.painted = True
         state.contact_rho = contact.tolist()
         state.contact_time_s = time_s
+        state.contact_psi_rad = float(self.vehicle.psi_rad)
         state.sortie = self.sortie
         if self.journal is not None:
             self.journal.write_dot(state)  # before this frame is answered
-        estimate = self.estimator.add_contact(dot.ref_w, contact)
+        estimate = self.estimator.add_contact(dot.ref_w, contact, state.contact_psi_rad)
         self._refresh_targets(self.current + 1)
         self.publisher.dot(state)
         self._publish_estimate(estimate, time_s)
+        self._publish_wall_model(time_s)
         if dot.item_seq is not None:
             self.reached.append(dot.item_seq)
-        self._hold = contact - self.config.retreat_distance_m * self.estimator.approach_direction_rho()
+        self._hold = contact - self.config.retreat_distance_m * self.estimator.approach_direction_rho(self._ref())
         self._enter(Phase.RETREAT, time_s)
 
     def _refresh_targets(self, first: int) -> None:
@@ -326,15 +333,20 @@ class PaintMission:
         self.publisher.wall_estimate(bus.WallEstimate(float(e.delta_w[0]), float(e.delta_w[1]),
                                                       math.degrees(e.gamma_rad), e.contacts_used, time_s))
 
+    def _publish_wall_model(self, time_s: float) -> None:
+        model = self.estimator.wall_model(time_s)
+        if model is not None:
+            self.publisher.wall(model)
+
     def _setpoint(self, now_s: float) -> Setpoint:
-        psi = self.estimator.yaw_reference_rad()
+        psi = self.estimator.yaw_reference_rad(self._ref())
         if self.phase == Phase.GOTO:
             return Setpoint(psi, position_rho_m=self._waiting_point())
         if self.phase == Phase.APPROACH:
             # Along the approach direction at the approach speed; across it, back onto the line
             # through the waiting point (a P loop on the cross-track error).
             c, pos = self.config, self.vehicle.position_rho_m
-            direction = self.estimator.approach_direction_rho()
+            direction = self.estimator.approach_direction_rho(self._ref())
             offset = self._waiting_point() - pos
             cross = offset - (offset @ direction) * direction
             return Setpoint(psi, velocity_rho_mps=c.approach_speed_mps * direction + c.hold_gain_per_s * cross)

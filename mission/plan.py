@@ -18,22 +18,23 @@ class PlannedDot:
     item_seq: int | None  # the dot's index in the uploaded drawing (None: registration)
 
 
-def registration_dots(drawing: list[Dot], count: int) -> list[Dot]:
-    """Far from the first dot (top right): beyond the drawing's left edge, same height;
-    a second one, if asked, beyond the right edge (next to the first dot).
+def registration_dots(drawing: list[Dot], sides: tuple[str, ...]) -> list[Dot]:
+    """At the height of the first dot (top right), ``REGISTRATION_MARGIN_M`` beyond the
+    drawing's "left" or "right" end, in the order given.
 
     The flat-wall fit is 2-D (x, y), so what makes the first estimate good is
-    distance *along* the wall between contacts.
+    distance *along* the wall between contacts: far left, far from the first
+    dot.  On a segmented wall the right one shares the first dot's segment.
     """
     first = drawing[paint_order(drawing)[0]]
-    left = min(d.x_m for d in drawing) - REGISTRATION_MARGIN_M
-    right = max(d.x_m for d in drawing) + REGISTRATION_MARGIN_M
-    return [Dot(left, first.z_m), Dot(right, first.z_m)][:count]
+    ends = {"left": min(d.x_m for d in drawing) - REGISTRATION_MARGIN_M,
+            "right": max(d.x_m for d in drawing) + REGISTRATION_MARGIN_M}
+    return [Dot(ends[side], first.z_m) for side in sides]
 
 
-def build_plan(drawing: list[Dot], registrations: int = 1) -> list[PlannedDot]:
+def build_plan(drawing: list[Dot], registration_sides: tuple[str, ...] = ("left",)) -> list[PlannedDot]:
     plan = [PlannedDot(i, "registration", np.array([reg.x_m, 0.0, reg.z_m]), None)
-            for i, reg in enumerate(registration_dots(drawing, registrations))]
+            for i, reg in enumerate(registration_dots(drawing, registration_sides))]
     for seq in paint_order(drawing):
         dot = drawing[seq]
         plan.append(PlannedDot(len(plan), "drawing", np.array([dot.x_m, 0.0, dot.z_m]), seq))

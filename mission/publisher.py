@@ -15,6 +15,7 @@ class StatePublisher:
         self.vehicle = vehicle
         self.dots: dict[int, bus.DotState] = {}
         self.estimate: bus.WallEstimate | None = None
+        self.wall_model: bus.WallModel | None = None
         self.status = bus.MissionStatus("waiting_drawing", 0, 0, None, 0.0)
         self._queryable = session.declare_queryable(bus.mission_state_key(vehicle), self._on_query)
 
@@ -26,12 +27,17 @@ class StatePublisher:
         self.estimate = estimate
         self.session.put(bus.estimate_key(self.vehicle), bus.encode(estimate))
 
+    def wall(self, model: bus.WallModel) -> None:
+        self.wall_model = model
+        self.session.put(bus.wall_model_key(self.vehicle), bus.encode(model))
+
     def mission_status(self, status: bus.MissionStatus) -> None:
         self.status = status
         self.session.put(bus.status_key(self.vehicle), bus.encode(status))
 
     def snapshot(self) -> bus.MissionSnapshot:
-        return bus.MissionSnapshot(self.status, self.estimate, [self.dots[i] for i in sorted(self.dots)])
+        return bus.MissionSnapshot(self.status, self.estimate, [self.dots[i] for i in sorted(self.dots)],
+                                   self.wall_model)
 
     def _on_query(self, query: zenoh.Query) -> None:
         query.reply(bus.mission_state_key(self.vehicle), json.dumps(asdict(self.snapshot())))

@@ -129,8 +129,8 @@ class SimRunner:
         self.args = args
         battery = BatteryParams(capacity_mah=args.battery_capacity)
         vo_mode = args.localization == "vo"
-        self.vehicle = SimVehicle(placement, seed=args.seed, battery=battery, walls=bool(args.world.get("world", "walls")),
-                                  ground_truth_source=not vo_mode,
+        wall = args.world.wall() if args.world.get("world", "walls") else None
+        self.vehicle = SimVehicle(placement, seed=args.seed, battery=battery, wall=wall, ground_truth_source=not vo_mode,
                                   imu_noise=ImuNoise.from_section(args.world.section("imu")))
         self.crew_rng = np.random.default_rng([args.seed, 2])
         vo_params = VoParams.from_section(args.world.section("vo"))

@@ -9,6 +9,7 @@ import numpy as np
 from autopilot.hal import BatterySample, ImuSample, PoseSample
 from dotpaint import frames
 from dotpaint.scenario import load_scenario
+from dotpaint.wall import WallGeometry
 from sim_bridge import world
 from sim_bridge.battery import Battery, BatteryParams
 from sim_bridge.paint import Mark, PaintRecorder
@@ -25,12 +26,13 @@ class SimVehicle:
     """
 
     def __init__(self, placement: world.Placement, seed: int, imu_noise: ImuNoise | None = None,
-                 battery: BatteryParams | None = None, walls: bool = True, ground_truth_source: bool = True):
+                 battery: BatteryParams | None = None, wall: WallGeometry | None = None,
+                 ground_truth_source: bool = True):
         """``ground_truth_source=False`` (on-board localisation): the HAL offers no pose at all,
         so nothing in control or estimation can read ground truth."""
         self.ground_truth_source = ground_truth_source
         self.placement = placement
-        self.model = mujoco.MjModel.from_xml_string(world.build_mjcf(placement, walls))
+        self.model = mujoco.MjModel.from_xml_string(world.build_mjcf(placement, wall))
         self.data = mujoco.MjData(self.model)
         mujoco.mj_forward(self.model, self.data)
         self.rng = np.random.default_rng(seed)
@@ -38,7 +40,7 @@ class SimVehicle:
         self.battery = Battery(battery or BatteryParams())
         self.paint = PaintRecorder()
         self._pad = self.model.geom("pad").id
-        self._walls = {self.model.geom("wall").id: "wall"} if walls else {}
+        self._walls = {self.model.geom(name).id: name for name in world.wall_geom_names(wall)}
         self._body = self.model.body("drone").id
         self._accel_adr = self.model.sensor("accel").adr[0]
         self._gyro_adr = self.model.sensor("gyro").adr[0]
@@ -91,21 +93,21 @@ class SimVehicle:
         for _ in range(nstep):
             mujoco.mj_step(self.model, d)
             sensor_sum += d.sensordata
-            mark = self.paint.observe(d.time, self._pad_contact_w()) or mark
+            mark = self.paint.observe(d.time, *self._pad_contact_w()) or mark
         self.battery.drain(self._motors, dt_s)
         self._imu = self._measure_imu(sensor_sum / nstep)
         self._pose = self._true_pose()
         return mark
 
-    def _pad_contact_w(self) -> np.ndarray | None:
+    def _pad_contact_w(self) -> tuple[np.ndarray | None, str]:
+        """Where the pad touches a wall segment, and that segment's geom name."""
         d = self.data
-        if d.ncon == 0:
-            return None
         for i in range(d.ncon):
             c = d.contact[i]
-            if (c.geom1 == self._pad and c.geom2 in self._walls) or (c.geom2 == self._pad and c.geom1 in self._walls):
-                return c.pos.copy()
-        return None
+            for pad, other in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
+                if pad == self._pad and other in self._walls:
+                    return c.pos.copy(), self._walls[other]
+        return None, ""
 
     def _measure_imu(self, s: np.ndarray) -> ImuSample:
         """IMU sample from sensor values averaged over the sample interval."""

@@ -1,8 +1,9 @@
 """The MuJoCo world as MJCF: floor, wall, home pad and an AR.Drone-class quad.
 
 The world frame is the wall frame R_w (x along the wall, y into the wall,
-z up); a flat wall's surface is y = 0.  The drone starts on the home pad at
-the operator's placement (delta, gamma).
+z up); a flat wall's surface is y = 0, a segmented wall is one box per
+segment whose front face is the segment (:mod:`dotpaint.wall`).  The drone
+starts on the home pad at the operator's placement (delta, gamma).
 """
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 from autopilot.hal import AirframeParams
+from dotpaint.wall import WallGeometry
 
 # AR.Drone 2.0 (indoor hull) class airframe.
 DRONE_MASS_KG = 0.45
@@ -26,7 +28,6 @@ PAD_RADIUS_M = 0.02
 PAD_SOLREF_TIMECONST_S = 0.03
 WALL_THICKNESS_M = 0.2
 WALL_HEIGHT_M = 3.5
-WALL_HALF_LENGTH_M = 5.0
 PHYSICS_DT_S = 0.002
 
 AIRFRAME = AirframeParams(
@@ -63,8 +64,26 @@ def _motor_sites_flu() -> list[tuple[float, float, float]]:
     return [(a, -a, -1.0), (-a, a, -1.0), (a, a, 1.0), (-a, -a, 1.0)]
 
 
-def build_mjcf(placement: Placement, walls: bool = True) -> str:
-    """The world; ``walls=False`` is the open scenario (floor and home pad only)."""
+def wall_geom_names(wall: WallGeometry | None) -> list[str]:
+    return [] if wall is None else [f"wall{k}" for k in range(len(wall.segments))]
+
+
+def _wall_mjcf(wall: WallGeometry) -> str:
+    """One box per segment, its front face on the segment and its thickness behind it (convex
+    corners leave a closed wedge behind the surface, concave ones overlap behind it)."""
+    vertices = wall.vertices_xy()
+    geoms = []
+    for name, seg, start in zip(wall_geom_names(wall), wall.segments, vertices):
+        centre = start + seg.width_m / 2.0 * seg.direction + WALL_THICKNESS_M / 2.0 * seg.normal
+        half = -math.radians(seg.angle_deg) / 2.0  # the box's x axis along the segment: R(-angle)
+        geoms.append(f'    <geom name="{name}" type="box" pos="{centre[0]:.6f} {centre[1]:.6f} {WALL_HEIGHT_M / 2}" '
+                     f'quat="{math.cos(half):.9f} 0 0 {math.sin(half):.9f}" '
+                     f'size="{seg.width_m / 2} {WALL_THICKNESS_M / 2} {WALL_HEIGHT_M / 2}" rgba="0.9 0.9 0.85 1"/>\n')
+    return "".join(geoms)
+
+
+def build_mjcf(placement: Placement, wall: WallGeometry | None) -> str:
+    """The world; ``wall=None`` is the open scenario (floor and home pad only)."""
     px, py = placement.delta_x_m, placement.delta_y_m
     half = placement.gamma_rad / 2.0
     quat = f"{math.cos(half):.9f} 0 0 {math.sin(half):.9f}"
@@ -79,9 +98,7 @@ def build_mjcf(placement: Placement, walls: bool = True) -> str:
         f'dyntype="filterexact" dynprm="{MOTOR_TIME_CONSTANT_S}" gainprm="{MAX_THRUST_PER_MOTOR_N}" '
         f'ctrlrange="0 1" ctrllimited="true"/>'
         for i, (_, _, s) in enumerate(_motor_sites_flu()))
-    wall = (f'    <geom name="wall" type="box" pos="0 {WALL_THICKNESS_M / 2} {WALL_HEIGHT_M / 2}" '
-            f'size="{WALL_HALF_LENGTH_M} {WALL_THICKNESS_M / 2} {WALL_HEIGHT_M / 2}" rgba="0.9 0.9 0.85 1"/>\n'
-            if walls else "")
+    walls = "" if wall is None else _wall_mjcf(wall)
     return f"""
 <mujoco model="dotpaint">
   <option timestep="{PHYSICS_DT_S}" integrator="implicitfast"/>
@@ -90,7 +107,7 @@ def build_mjcf(placement: Placement, walls: bool = True) -> str:
   </default>
   <worldbody>
     <geom name="floor" type="plane" size="10 10 0.1" rgba="0.6 0.6 0.6 1"/>
-{wall}    <geom name="home_pad" type="box" pos="{px} {py} {HOME_PAD_THICKNESS_M / 2}"
+{walls}    <geom name="home_pad" type="box" pos="{px} {py} {HOME_PAD_THICKNESS_M / 2}"
           size="0.25 0.25 {HOME_PAD_THICKNESS_M / 2}" rgba="0.2 0.5 0.2 1"/>
     <body name="drone" pos="{px} {py} {z0}" quat="{quat}">
       <freejoint name="drone_free"/>

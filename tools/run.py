@@ -12,6 +12,7 @@ import json
 import math
 import signal
 import subprocess
+from dataclasses import asdict
 import sys
 import threading
 import time
@@ -22,7 +23,8 @@ import zenoh
 from dotpaint import bus
 from dotpaint.drawing import DrawingError, default_drawing_path, load_drawing
 from dotpaint.px4 import LinkPorts
-from dotpaint.scenario import ScenarioError, load_scenario
+from dotpaint.scenario import BUILTIN, ScenarioError, load_scenario
+from dotpaint.wall import PROJECTIONS
 from tools import results
 
 STOP_GRACE_S = 5.0
@@ -30,8 +32,12 @@ STOP_GRACE_S = 5.0
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="dotpaint run", description=__doc__)
-    p.add_argument("--scenario", default="flat", help="flat, or a scenario file (TOML, read over flat.toml)")
-    p.add_argument("--gamma", type=float, default=10.0, help="true placement angle error, degrees")
+    p.add_argument("--scenario", default="flat",
+                   help=f"one of {', '.join(s for s in BUILTIN if s != 'open')}, or a scenario file (TOML, read over "
+                        "flat.toml)")
+    p.add_argument("--projection", choices=PROJECTIONS,
+                   help="desired dot positions on a segmented wall (default: the scenario's [wall] projection)")
+    p.add_argument("--gamma", type=float, help="true placement angle error, degrees (default: the scenario's)")
     p.add_argument("--delta-x", type=float, help="true placement offset x in R_w, m (default: the scenario's)")
     p.add_argument("--delta-y", type=float, help="true placement offset y in R_w, m (default: the scenario's)")
     p.add_argument("--estimator", default="paper", choices=["none", "paper", "best"])
@@ -106,7 +112,12 @@ def main(argv: list[str] | None = None) -> int:
     except (DrawingError, ScenarioError) as exc:
         print(f"dotpaint run: error: {exc}", file=sys.stderr)
         return 2
-    for attr, section, key in (("delta_x", "placement", "delta_x_m"), ("delta_y", "placement", "delta_y_m")):
+    if not world.get("world", "walls"):
+        print(f"dotpaint run: error: scenario {args.scenario} has no wall to paint", file=sys.stderr)
+        return 2
+    wall = world.wall()
+    for attr, section, key in (("gamma", "placement", "gamma_deg"), ("delta_x", "placement", "delta_x_m"),
+                               ("delta_y", "placement", "delta_y_m"), ("projection", "wall", "projection")):
         if getattr(args, attr) is None:
             setattr(args, attr, world.get(section, key))
     out = Path(args.out)
@@ -116,7 +127,9 @@ def main(argv: list[str] | None = None) -> int:
     vehicle = f"v{args.instance}"
     journal = out / "journal.jsonl"
     journal.unlink(missing_ok=True)  # a new run; a restarted mission computer resumes from it
-    mission_cmd = ["mission", "--lockstep", "--estimator", args.estimator, "--localization", args.localization, "--url", f"udpin:127.0.0.1:{ports.api_remote}",
+    mission_cmd = ["mission", "--lockstep", "--estimator", args.estimator, "--localization", args.localization,
+                   "--wall-model", world.get("wall", "model"), "--projection", args.projection,
+                   "--url", f"udpin:127.0.0.1:{ports.api_remote}",
                    "--zenoh-port", str(mission_zport), "--vehicle", vehicle, "--journal", str(journal)]
     procs = [
         spawn(["sim_bridge", "--lockstep", "--scenario", args.scenario, "--gamma", str(args.gamma),
@@ -164,7 +177,8 @@ def main(argv: list[str] | None = None) -> int:
         return 4
     state = snapshot[0]
     marks = [bus.from_dict(bus.PaintMark, m) for m in paint[0]]
-    score = results.match_marks(state.dots, marks)
+    score = results.match_marks(state.dots, marks,
+                                lambda design_w: wall.desired_point(design_w[0], design_w[2], args.projection))
     sim_time_s = state.status.time_s
     results.write_dots_csv(out / "dots.csv", score)
     report = results.write_report(out / "report.json", score, state.estimate, {
@@ -173,12 +187,20 @@ def main(argv: list[str] | None = None) -> int:
         "scenario": args.scenario, "gamma_deg": args.gamma, "seed": args.seed, "estimator": args.estimator,
         "localization": args.localization, "phase": state.status.phase, "message": state.status.message,
         "sorties": state.status.sortie, "mission_restarts": restarts,
-        "localizer_in_wall_plane_rmse_cm": results.localizer_in_wall_plane_rmse_cm(score, math.radians(args.gamma)),
+        "localizer_in_wall_plane_rmse_cm": results.localizer_in_wall_plane_rmse_cm(score, wall, math.radians(args.gamma)),
+        "projection": args.projection, "wall_angles_deg": [seg.angle_deg for seg in wall.segments],
+        "wall_model": None if state.wall_model is None else results.score_wall_model(
+            state.wall_model, wall, (min(d.ref_w[0] for d in score.dots), max(d.ref_w[0] for d in score.dots))),
     })
+    if state.wall_model is not None:
+        (out / "wall_model.json").write_text(json.dumps({
+            "estimated": asdict(state.wall_model),
+            "true_vertices_w": wall.vertices_xy().round(5).tolist(),
+            "score": report["wall_model"]}, indent=2) + "\n")
     results.plot_drawing(out / "drawing.png", score,
-                         f"{args.scenario}, gamma={args.gamma:+g} deg, {args.estimator}+{args.localization}: "
+                         f"{args.scenario} ({args.projection}), gamma={args.gamma:+g} deg, {args.estimator}+{args.localization}: "
                          f"RMSE {report['rmse_cm']:.2f} cm")
-    results.write_localizer_csv(out / "localizer.csv", score, math.radians(args.gamma))
+    results.write_localizer_csv(out / "localizer.csv", score, wall, math.radians(args.gamma))
     results.plot_history(out / "estimates.png", out / "errors.png", score, progress.estimates,
                          {"delta_x_m": args.delta_x, "delta_y_m": args.delta_y, "gamma_deg": args.gamma})
     if not args.quiet:

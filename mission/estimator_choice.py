@@ -1,0 +1,23 @@
+"""Choosing an estimator by name and by what the operator knows of the wall."""
+from __future__ import annotations
+
+from mission import segments
+from mission.estimators import NoEstimator, PaperEstimator, RigidEstimate, WallEstimator, WallPlaneEstimator
+
+ESTIMATORS = ("none", "paper", "best")
+WALL_MODELS = ("flat", "segments")
+
+
+def make_estimator(name: str, initial: RigidEstimate, wall_model: str = "flat", projection: str = "viewer",
+                   pad_reach_m: float = 0.30) -> WallEstimator:
+    """``wall_model`` is what the operator knows: a flat wall (section 4) or several flat
+    segments of unknown angles (section 5, :mod:`mission.segments`)."""
+    if name not in ESTIMATORS or wall_model not in WALL_MODELS:
+        raise ValueError(f"unknown estimator '{name}' or wall model '{wall_model}', choose from {ESTIMATORS} "
+                         f"and {WALL_MODELS}")
+    if name == "none":
+        return NoEstimator(initial)
+    if wall_model == "flat":
+        return {"paper": PaperEstimator, "best": WallPlaneEstimator}[name](initial)
+    cls = {"paper": segments.PaperSegmentsEstimator, "best": segments.BestSegmentsEstimator}[name]
+    return cls(initial, projection, pad_reach_m)
