@@ -9,7 +9,7 @@ WALL_MODELS = ("flat", "segments")
 
 
 def make_estimator(name: str, initial: RigidEstimate, wall_model: str = "flat", projection: str = "viewer",
-                   pad_reach_m: float = 0.30) -> WallEstimator:
+                   pad_reach_m: float = 0.30, contact_sigma_m: float = 0.002) -> WallEstimator:
     """``wall_model`` is what the operator knows: a flat wall (section 4) or several flat
     segments of unknown angles (section 5, :mod:`mission.segments`)."""
     if name not in ESTIMATORS or wall_model not in WALL_MODELS:
@@ -19,5 +19,6 @@ def make_estimator(name: str, initial: RigidEstimate, wall_model: str = "flat", 
         return NoEstimator(initial)
     if wall_model == "flat":
         return {"paper": PaperEstimator, "best": WallPlaneEstimator}[name](initial)
-    cls = {"paper": segments.PaperSegmentsEstimator, "best": segments.BestSegmentsEstimator}[name]
-    return cls(initial, projection, pad_reach_m)
+    if name == "paper":
+        return segments.PaperSegmentsEstimator(initial, projection, pad_reach_m)
+    return segments.BestSegmentsEstimator(initial, projection, pad_reach_m, contact_sigma_m)

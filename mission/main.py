@@ -38,6 +38,8 @@ from mission.publisher import StatePublisher
 from mission.vehicle_state import VehicleState
 
 TICK_S = 0.02
+# Localisation noise at contacts: ground truth, or the tracker + EKF (measured: ~1 cm between neighbours).
+CONTACT_SIGMA_M = {"gt": 0.002, "vo": 0.01}
 HEARTBEAT_S = 1.0
 
 
@@ -88,7 +90,8 @@ class MissionComputer:
                                return_battery_fraction=args.return_battery)
         self.journal = Journal(args.journal) if args.journal else None
         saved = self.journal.load() if self.journal else None
-        estimator = make_estimator(args.estimator, initial, args.wall_model, args.projection, args.pad_reach)
+        estimator = make_estimator(args.estimator, initial, args.wall_model, args.projection, args.pad_reach,
+                                   CONTACT_SIGMA_M[args.localization])
         self.mission = PaintMission(config, estimator, self.commands,
                                     self.publisher, self.vehicle, self.journal, odometry_resets=self.localizer is not None)
         self.receiver = DrawingReceiver(self.link.send, self.link.mav)

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dotpaint import bus, frames
+from dotpaint.wall import MAX_ANGLE_DEG
 from mission.estimators import NoEstimator, RigidEstimate
 
 MIN_SLOPE_BASE_M = 0.05  # two contacts closer than this in x say nothing about a slope
@@ -163,8 +164,14 @@ class SegmentsEstimatorBase(NoEstimator):
         return self._surface_point_viewer(nominal[0])
 
     def yaw_reference_rad(self, ref_w: np.ndarray) -> float:
+        """Facing the target's segment; never beyond the +-30 deg a segment may have (dotpaint.wall):
+        a line fitted to two noisy contacts can be steeper, and yawing that far puts a rotor guard
+        into the wall."""
         line = self._line_for(ref_w)
-        return -self._estimate.gamma_rad if line is None else -line.angle_rad
+        if line is None:
+            return -self._estimate.gamma_rad
+        limit = math.radians(MAX_ANGLE_DEG)
+        return -float(np.clip(line.angle_rad, self._estimate.gamma_rad - limit, self._estimate.gamma_rad + limit))
 
     def wall_model(self, time_s: float) -> bus.WallModel | None:
         """The modelled surface in R_w: segments left to right, ends at the corners or at the
@@ -259,9 +266,10 @@ class BestSegmentsEstimator(SegmentsEstimatorBase):
       first column is aimed with a line of 0.25 m base;
     * lines by total least squares over each segment's contacts, once they span
       ``min_span_m`` in x; before that a segment keeps the angle it was opened with;
-    * a new segment when a contact is more than ``threshold_m`` off the current line (only once
-      that line's angle is known); it opens through the contact and the corner guessed
-      midway from the previous contact; once both lines are fitted the corner is their
+    * a new segment when two contacts in a row are more than ``threshold_m`` off the current
+      line on the same side (only once that line's angle is known; one contact off is kept on
+      the line: localisation jumps); it opens through them and the corner guessed midway from
+      the previous contact; once both lines are fitted the corner is their
       intersection and the contacts are re-partitioned by it (a column just past a corner
       first joins the old segment: its residual is small);
     * a new segment that turns out within ``merge_deg`` of its neighbour is merged back;
@@ -275,14 +283,18 @@ class BestSegmentsEstimator(SegmentsEstimatorBase):
 
     name = "best"
     registration_sides = ("right",)
-    threshold_m = 0.015
     min_span_m = 0.2
-    merge_deg = 1.5
     surface_shift_m = 0.0  # lines through touch points: the surface itself
 
-    def __init__(self, initial: RigidEstimate, projection: str, pad_reach_m: float):
+    def __init__(self, initial: RigidEstimate, projection: str, pad_reach_m: float, contact_sigma_m: float = 0.002):
+        """``contact_sigma_m``: the localisation's noise at contacts, which sets the split
+        threshold (4 sigma, >= 1.5 cm) and how alike two fitted neighbours may be before they are
+        taken for one segment (>= 1.5 deg)."""
         super().__init__(initial, projection, pad_reach_m)
+        self.threshold_m = max(0.015, 4.0 * contact_sigma_m)
+        self.merge_deg = max(1.5, 300.0 * contact_sigma_m)
         self._fresh_frame = False
+        self._pending: np.ndarray | None = None  # one contact off the current line, not yet a segment
 
     def add_contact(self, ref_w: np.ndarray, contact_rho: np.ndarray, psi_rad: float = 0.0) -> RigidEstimate:
         """Lines are fitted to where the pad touched (the centre plus the pad reach along +y_b at
@@ -302,21 +314,29 @@ class BestSegmentsEstimator(SegmentsEstimatorBase):
             self.lines[-1] = anchored
             return self._estimate
         known = current.x_span_m() >= self.min_span_m
-        if known and abs(current.residual_m(c)) > self.threshold_m:
-            self._open_segment(current, c)
-        else:
-            current.contacts.append(c)
-            self._refit(len(self.lines) - 1)
+        residual = current.residual_m(c)
+        pending, self._pending = self._pending, None
+        if known and abs(residual) > self.threshold_m:
+            if pending is None:
+                self._pending = c
+                return self._estimate
+            if residual * current.residual_m(pending) > 0:
+                self._open_segment(current, [pending, c])
+                if len(self.lines) >= 2:
+                    self._settle_corner()
+                return self._estimate
+        current.contacts.extend([p for p in (pending, c) if p is not None])
+        self._refit(len(self.lines) - 1)
         if len(self.lines) >= 2:
             self._settle_corner()
         return self._estimate
 
-    def _open_segment(self, current: Line, c: np.ndarray) -> None:
-        last = current.contacts[-1]
-        corner_x = (last[0] + c[0]) / 2.0
+    def _open_segment(self, current: Line, contacts: list[np.ndarray]) -> None:
+        c = np.mean(contacts, axis=0)
+        corner_x = (current.contacts[-1][0] + contacts[0][0]) / 2.0
         corner = np.array([corner_x, current.y_at(corner_x)])
         line = line_through(corner, c, current.angle_rad)
-        line.contacts = [c]
+        line.contacts = list(contacts)
         self.lines.append(line)
 
     def _refit(self, k: int) -> None:
@@ -360,4 +380,7 @@ class BestSegmentsEstimator(SegmentsEstimatorBase):
         return np.array([line.normal[0], line.normal[1], 0.0])
 
     def new_frame(self) -> None:
+        if self._pending is not None:
+            self.lines[-1].contacts.append(self._pending)
+            self._pending = None
         self._fresh_frame = bool(self.lines)

@@ -1,31 +1,61 @@
-"""``python -m tools.campaign``: the flat-wall sweep behind Table 1.
+"""``python -m tools.campaign``: the sweeps behind the paper's Tables 1 and 2.
 
-Runs ``dotpaint run`` over gamma x case x seed, ``--jobs`` at a time (each
-on its own vehicle instance and ports), shows progress, and writes
-``table1.md``: mean and spread of the dot RMSE beside the paper's Table 1.
-A case is ESTIMATOR+LOCALIZATION, e.g. ``paper+vo`` (the paper's "offset
-estimation and PTAM"), ``paper+gt``, ``none+gt``, ``best+vo``, ``best+gt``.
+``--table 1`` runs the flat wall over gamma; ``--table 2`` the four
+three-segment walls (scenarios ``wall3-*``).  Each row x case x seed is one
+``dotpaint run``, ``--jobs`` at a time (each on its own vehicle instance and
+ports), with progress; ``tableN.md`` gets the mean and spread of the dot
+RMSE beside the paper's table.  A case is ESTIMATOR+LOCALIZATION, e.g.
+``paper+vo`` (the paper's "estimation and PTAM"), ``paper+gt``, ``none+gt``,
+``best+vo``, ``best+gt``.  Finished runs are kept: a campaign resumes.
 """
 from __future__ import annotations
 
 import argparse
 import itertools
 import json
+import math
 import statistics
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass
 from pathlib import Path
 
-# Paper Table 1 (cm): gamma -> (estimation+PTAM, estimation+GT, none+GT)
+# The paper's tables (cm): row -> (estimation+PTAM, estimation+GT, none+GT)
 PAPER_TABLE_1 = {0: (8.09, 5.67, 4.81), 10: (15.71, 4.67, 15.79), -10: (15.51, 7.71, 14.49),
                  15: (22.68, 7.71, 18.89), -15: (23.37, 11.49, 17.34)}
+PAPER_TABLE_2 = {"wall3-m10-0-p10": (3.74, 4.96, 4.68), "wall3-m15-0-p15": (6.75, 5.91, 4.59),
+                 "wall3-p10-0-p10": (7.70, 5.85, 5.03), "wall3-m10-0-m10": (5.01, 5.72, 4.63)}
+WALL3_ANGLES = {"wall3-m10-0-p10": "−10, 0, +10", "wall3-m15-0-p15": "−15, 0, +15",
+                "wall3-p10-0-p10": "+10, 0, +10", "wall3-m10-0-m10": "−10, 0, −10"}
+CASES = ["paper+vo", "paper+gt", "none+gt", "best+vo", "best+gt"]
+
+
+@dataclass(frozen=True)
+class Row:
+    """One line of a table: the run arguments that make it."""
+
+    label: str
+    folder: str
+    run_args: tuple[str, ...]
+    paper: tuple[float, float, float] | None
+
+
+def table_rows(table: int, gammas: list[float], projection: str | None) -> list[Row]:
+    if table == 1:
+        return [Row(f"{g:+g}", f"g{g:+g}", ("--gamma", str(g)), PAPER_TABLE_1.get(int(g))) for g in gammas]
+    extra = ("--projection", projection) if projection else ()
+    suffix = f"_{projection}" if projection else ""
+    return [Row(WALL3_ANGLES[s], s + suffix, ("--scenario", s, *extra), PAPER_TABLE_2[s]) for s in PAPER_TABLE_2]
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m tools.campaign", description=__doc__)
-    p.add_argument("--gammas", type=float, nargs="+", default=[0, 10, -10, 15, -15])
-    p.add_argument("--cases", nargs="+", default=["paper+vo", "paper+gt", "none+gt", "best+vo", "best+gt"])
+    p = argparse.ArgumentParser(prog="python -m tools.campaign", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--table", type=int, choices=[1, 2], default=1)
+    p.add_argument("--gammas", type=float, nargs="+", default=[0, 10, -10, 15, -15], help="table 1 rows")
+    p.add_argument("--projection", choices=["viewer", "fresco"], help="table 2: override the scenarios' (viewer)")
+    p.add_argument("--cases", nargs="+", default=CASES)
     p.add_argument("--seeds", type=int, nargs="+", default=[1])
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--out", default="runs/campaign")
@@ -36,34 +66,35 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def run_folder(out: Path, gamma: float, case: str, seed: int) -> Path:
+def run_folder(out: Path, row: Row, case: str, seed: int) -> Path:
     estimator, localization = case.split("+")
-    return out / f"g{gamma:+g}_{estimator}_{localization}_s{seed}"
+    return out / f"{row.folder}_{estimator}_{localization}_s{seed}"
 
 
-def finished(out: Path, gamma: float, case: str, seed: int) -> dict | None:
+def finished(out: Path, row: Row, case: str, seed: int) -> dict | None:
     """The result of an earlier campaign into the same folder, if that run completed."""
-    path = run_folder(out, gamma, case, seed) / "report.json"
+    path = run_folder(out, row, case, seed) / "report.json"
     if not path.exists():
         return None
     report = json.loads(path.read_text())
     if report.get("phase") != "complete":
         return None
-    return {**report, "gamma": gamma, "case": case, "seed": seed, "exit": 0 if report.get("exactly_once") else 1}
+    return {**report, "row": row.label, "case": case, "seed": seed, "exit": 0 if report.get("exactly_once") else 1}
 
 
-def run_one(out: Path, instance: int, gamma: float, case: str, seed: int) -> dict:
+def run_one(out: Path, instance: int, row: Row, case: str, seed: int) -> dict:
     estimator, localization = case.split("+")
-    folder = run_folder(out, gamma, case, seed)
-    proc = subprocess.run([sys.executable, "-m", "tools.run", "--gamma", str(gamma), "--estimator", estimator,
+    folder = run_folder(out, row, case, seed)
+    proc = subprocess.run([sys.executable, "-m", "tools.run", *row.run_args, "--estimator", estimator,
                            "--localization", localization, "--seed", str(seed), "--instance", str(instance),
                            "--out", str(folder), "--quiet"], capture_output=True, text=True)
     report_path = folder / "report.json"
     report = json.loads(report_path.read_text()) if report_path.exists() else {}
-    return {**report, "gamma": gamma, "case": case, "seed": seed, "exit": proc.returncode}
+    return {**report, "row": row.label, "case": case, "seed": seed, "exit": proc.returncode}
 
 
 def cell(values: list[float]) -> str:
+    values = [v for v in values if v is not None and not math.isnan(v)]
     if not values:
         return "n/a"
     if len(values) == 1:
@@ -71,58 +102,85 @@ def cell(values: list[float]) -> str:
     return f"{statistics.mean(values):.2f} ± {statistics.stdev(values):.2f}"
 
 
-def table(results: list[dict], cases: list[str], gammas: list[float], key: str = "rmse_cm",
+def table(results: list[dict], cases: list[str], rows: list[Row], head: str, value=lambda r: r.get("rmse_cm"),
           with_paper: bool = True) -> str:
     paper_head = " | paper: est.+PTAM | paper: est.+GT | paper: none+GT" if with_paper else ""
-    lines = ["| γ (deg) | " + " | ".join(cases) + paper_head + " |",
+    lines = [f"| {head} | " + " | ".join(cases) + paper_head + " |",
              "|" + "---|" * (len(cases) + 1 + 3 * with_paper)]
-    for g in gammas:
-        ours = [cell([r[key] for r in results if r["gamma"] == g and r["case"] == c and r.get(key) is not None])
-                for c in cases]
-        paper = " | " + " | ".join(str(v) for v in PAPER_TABLE_1.get(int(g), ("", "", ""))) if with_paper else ""
-        lines.append(f"| {g:+g} | " + " | ".join(ours) + paper + " |")
+    for row in rows:
+        ours = [cell([value(r) for r in results if r["row"] == row.label and r["case"] == c]) for c in cases]
+        paper = " | " + " | ".join(str(v) for v in (row.paper or ("", "", ""))) if with_paper else ""
+        lines.append(f"| {row.label} | " + " | ".join(ours) + paper + " |")
     return "\n".join(lines) + "\n"
+
+
+def wall_model_value(key: str, scale: float = 1.0):
+    def value(r: dict):
+        model = r.get("wall_model")
+        return None if not model else model[key] * scale
+    return value
+
+
+def render(args: argparse.Namespace, rows: list[Row], results: list[dict]) -> str:
+    seeds = ", ".join(map(str, args.seeds))
+    if args.table == 1:
+        head = "γ (deg)"
+        md = (f"RMSE of dot positions (cm), mean ± std over seeds {seeds}; flat wall, delta = [0, -1.1, 0] m, "
+              f"141 dots (142 for best).\n\n")
+    else:
+        head = "angles (deg)"
+        projection = args.projection or "viewer"
+        md = (f"RMSE of dot positions (cm), mean ± std over seeds {seeds}; three-segment walls (widths 2.0, 1.2, "
+              f"2.0 m, corners at x ~ ±0.6 m), placement as assumed, delta = [0, -1.1, 0] m, {projection} "
+              f"projection, 140 drawing dots.\n\n")
+    md += table(results, args.cases, rows, head)
+    md += "\nLocaliser error at contacts (RMSE, cm):\n\n" + table(
+        results, args.cases, rows, head, lambda r: r.get("localizer_rmse_cm"), with_paper=False)
+    md += ("\nIts part along the wall and vertical (what contacts with a flat segment do not reveal):\n\n"
+           + table(results, args.cases, rows, head, lambda r: r.get("localizer_in_wall_plane_rmse_cm"),
+                   with_paper=False))
+    if args.table == 2:
+        md += ("\nWall model: largest segment angle error (deg, |estimated - true|) over the segments the drawing "
+               "covers:\n\n" + table(results, args.cases, rows, head, wall_model_value("max_abs_angle_error_deg"),
+                                     with_paper=False)
+               + "\nWall model: largest corner position error (cm; n/a: no model, or a corner not found):\n\n"
+               + table(results, args.cases, rows, head, wall_model_value("max_corner_error_m", 100.0),
+                       with_paper=False))
+    failed = [r for r in results if r["exit"] != 0]
+    md += "\nRuns that did not paint every dot exactly once: " + (
+        ", ".join(f"{r['row']} {r['case']} seed {r['seed']} ({r.get('message', '')})" for r in failed)
+        if failed else "none") + ".\n"
+    return md
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    rows = table_rows(args.table, args.gammas, args.projection)
     grid = []
     results = []
-    for g, c, sd in itertools.product(args.gammas, args.cases, args.seeds):
-        done = None if c in args.rerun else finished(out, g, c, sd)
+    for row, c, sd in itertools.product(rows, args.cases, args.seeds):
+        done = None if c in args.rerun else finished(out, row, c, sd)
         if done is None:
-            grid.append((g, c, sd))
+            grid.append((row, c, sd))
         else:
             results.append(done)
     if args.render_only:
         grid = []
     print(f"{len(results)} runs already done in {out}, {len(grid)} to run", flush=True)
     with ThreadPoolExecutor(args.jobs) as pool:
-        futures = {}
-        for i, (g, e, s) in enumerate(grid):
-            futures[pool.submit(run_one, out, args.first_instance + i, g, e, s)] = (g, e, s)
+        futures = [pool.submit(run_one, out, args.first_instance + i, row, c, sd) for i, (row, c, sd) in enumerate(grid)]
         for n, fut in enumerate(as_completed(futures), start=1):
             r = fut.result()
             results.append(r)
             (out / "results.json").write_text(json.dumps(results, indent=2))  # as it goes
-            print(f"[{n}/{len(grid)}] gamma={r['gamma']:+g} {r['case']} seed={r['seed']}: "
+            print(f"[{n}/{len(grid)}] {r['row']} {r['case']} seed={r['seed']}: "
                   f"rmse={r.get('rmse_cm', float('nan')):.2f} cm exit={r['exit']} rtf={r.get('real_time_factor', 0):.1f}",
                   flush=True)
     (out / "results.json").write_text(json.dumps(results, indent=2))
-    seeds = ", ".join(map(str, args.seeds))
-    md = (f"RMSE of dot positions (cm), mean ± std over seeds {seeds}; flat wall, delta = [0, -1.1, 0] m, "
-          f"141 dots (142 for best).\n\n" + table(results, args.cases, args.gammas)
-          + "\nLocaliser error at contacts (RMSE, cm):\n\n"
-          + table(results, args.cases, args.gammas, "localizer_rmse_cm", with_paper=False)
-          + "\nIts part along the wall and vertical (what no flat-wall contact reveals: a floor for any estimator):\n\n"
-          + table(results, args.cases, args.gammas, "localizer_in_wall_plane_rmse_cm", with_paper=False))
-    failed = [r for r in results if r["exit"] != 0]
-    md += "\nRuns that did not paint every dot exactly once: " + (
-        ", ".join(f"γ={r['gamma']:+g} {r['case']} seed {r['seed']} ({r.get('message', '')})" for r in failed)
-        if failed else "none") + ".\n"
-    (out / "table1.md").write_text(md)
+    md = render(args, rows, results)
+    (out / f"table{args.table}.md").write_text(md)
     print(md)
     return 0 if all(r["exit"] == 0 for r in results) else 1
 
