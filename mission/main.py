@@ -38,8 +38,9 @@ from mission.publisher import StatePublisher
 from mission.vehicle_state import VehicleState
 
 TICK_S = 0.02
-# Localisation noise at contacts: ground truth, or the tracker + EKF (measured: ~1 cm between neighbours).
-CONTACT_SIGMA_M = {"gt": 0.002, "vo": 0.01}
+# Localisation error at contacts, as it matters to the wall fit: ground truth, or the tracker + EKF,
+# whose drift moves contacts 3-6 cm off a line fitted over the ~150 s a segment takes.
+CONTACT_SIGMA_M = {"gt": 0.002, "vo": 0.015}
 HEARTBEAT_S = 1.0
 
 

@@ -284,6 +284,7 @@ class BestSegmentsEstimator(SegmentsEstimatorBase):
     name = "best"
     registration_sides = ("right",)
     min_span_m = 0.2
+    min_corner_base_m = 0.1
     surface_shift_m = 0.0  # lines through touch points: the surface itself
 
     def __init__(self, initial: RigidEstimate, projection: str, pad_reach_m: float, contact_sigma_m: float = 0.002):
@@ -292,7 +293,7 @@ class BestSegmentsEstimator(SegmentsEstimatorBase):
         taken for one segment (>= 1.5 deg)."""
         super().__init__(initial, projection, pad_reach_m)
         self.threshold_m = max(0.015, 4.0 * contact_sigma_m)
-        self.merge_deg = max(1.5, 300.0 * contact_sigma_m)
+        self.merge_deg = max(1.5, 200.0 * contact_sigma_m)
         self._fresh_frame = False
         self._pending: np.ndarray | None = None  # one contact off the current line, not yet a segment
 
@@ -332,18 +333,28 @@ class BestSegmentsEstimator(SegmentsEstimatorBase):
         return self._estimate
 
     def _open_segment(self, current: Line, contacts: list[np.ndarray]) -> None:
+        """Through the contacts and the corner guessed midway from the previous contact; when that
+        guess is too close to tell a slope (< ``min_corner_base_m``), parallel to the current line."""
         c = np.mean(contacts, axis=0)
         corner_x = (current.contacts[-1][0] + contacts[0][0]) / 2.0
-        corner = np.array([corner_x, current.y_at(corner_x)])
-        line = line_through(corner, c, current.angle_rad)
+        if abs(c[0] - corner_x) >= self.min_corner_base_m:
+            line = line_through(np.array([corner_x, current.y_at(corner_x)]), c, current.angle_rad)
+        else:
+            line = Line.through(c, current.angle_rad)
         line.contacts = list(contacts)
         self.lines.append(line)
 
     def _refit(self, k: int) -> None:
+        """TLS once the contacts span ``min_span_m`` (its angle held within the +-30 deg a segment
+        may have), else the same angle through the contacts' mean."""
         line = self.lines[k]
         if line.x_span_m() >= self.min_span_m:
             fitted = tls_line(line.contacts)
-        else:  # keep the angle, through the contacts' mean
+            limit = math.radians(MAX_ANGLE_DEG)
+            if abs(fitted.angle_rad - self._estimate.gamma_rad) > limit:
+                angle = float(np.clip(fitted.angle_rad, self._estimate.gamma_rad - limit, self._estimate.gamma_rad + limit))
+                fitted = Line.through(np.mean(line.contacts, axis=0), angle)
+        else:
             fitted = Line.through(np.mean(line.contacts, axis=0), line.angle_rad)
         fitted.contacts = line.contacts
         self.lines[k] = fitted

@@ -45,3 +45,12 @@ def test_plan_starts_with_a_far_registration_dot():
     assert len(plan) == 141 and all(p.kind == "drawing" for p in plan[1:])
     assert abs(plan[0].ref_w[0] - plan[1].ref_w[0]) > 3.5  # far along the wall from the first dot
     assert sorted(p.item_seq for p in plan[1:]) == list(range(140))
+
+
+def test_registration_dots_sit_beyond_the_ends_asked_for():
+    dots = load_drawing(default_drawing_path())
+    first = build_plan(dots, ())[0]
+    assert first.kind == "drawing"  # the paper's segmented-wall method starts on the drawing itself
+    left, right = build_plan(dots, ("left", "right"))[:2]
+    assert left.ref_w[0] == pytest.approx(-2.0) and right.ref_w[0] == pytest.approx(2.0)
+    assert left.ref_w[2] == right.ref_w[2] == first.ref_w[2]

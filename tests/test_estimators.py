@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from dotpaint import frames
-from mission.estimators import NoEstimator, PaperEstimator, RigidEstimate, fit_rigid_2d, make_estimator
+from mission.estimator_choice import make_estimator
+from mission.estimators import NoEstimator, PaperEstimator, RigidEstimate, fit_rigid_2d
 
 RNG = np.random.default_rng(11)
 NOMINAL = RigidEstimate(np.array([0.0, -1.1, 0.04]), 0.0, 0)
@@ -72,7 +73,7 @@ def test_yaw_reference_makes_the_pad_face_the_wall():
     for x in (-2.0, 1.75):
         ref = np.array([x, 0.0, 1.0])
         est.add_contact(ref, frames.wall_to_rho(ref, NOMINAL.delta_w, g))
-    psi = est.yaw_reference_rad()
+    psi = est.yaw_reference_rad(np.zeros(3))
     # Body +y (the pad) expressed in R_w is the wall normal +y_w.
     pad_w = frames.rot_z(g) @ frames.rot_z(psi) @ np.array([0.0, 1.0, 0.0])
     assert pad_w == pytest.approx([0.0, 1.0, 0.0], abs=1e-9)
@@ -95,7 +96,7 @@ def test_best_fits_the_wall_plane_and_keeps_the_unobservable_offset(gamma_deg):
     from mission.estimators import WallPlaneEstimator
     g, delta, lever = math.radians(gamma_deg), np.array([0.12, -1.05, 0.04]), 0.3
     est = WallPlaneEstimator(NOMINAL)
-    assert est.registration_dots == 2
+    assert est.registration_sides == ("left", "right")
     for x_w in (-2.0, 2.0, 0.3, -0.8):
         # the drone's centre one lever arm in front of the wall, anywhere along it
         centre_w = np.array([x_w + RNG.normal(0, 0.2), -lever, 1.0])
@@ -104,7 +105,7 @@ def test_best_fits_the_wall_plane_and_keeps_the_unobservable_offset(gamma_deg):
     assert e.gamma_rad == pytest.approx(g, abs=math.radians(0.2))
     assert e.delta_w[1] == pytest.approx(delta[1] + lever, abs=0.005)
     assert e.delta_w[0] == NOMINAL.delta_w[0]  # along the wall: nothing observed, the prior stays
-    normal_w = frames.rot_z(g) @ est.approach_direction_rho()
+    normal_w = frames.rot_z(g) @ est.approach_direction_rho(np.zeros(3))
     assert normal_w == pytest.approx([0.0, 1.0, 0.0], abs=0.005)
 
 

@@ -41,7 +41,10 @@ class Row:
     paper: tuple[float, float, float] | None
 
 
-def table_rows(table: int, gammas: list[float], projection: str | None) -> list[Row]:
+def table_rows(table: int, gammas: list[float], projection: str | None, scenarios: list[str]) -> list[Row]:
+    if scenarios:  # any scenario files, e.g. tools.random_walls
+        extra = ("--projection", projection) if projection else ()
+        return [Row(Path(s).stem, Path(s).stem, ("--scenario", s, *extra), None) for s in scenarios]
     if table == 1:
         return [Row(f"{g:+g}", f"g{g:+g}", ("--gamma", str(g)), PAPER_TABLE_1.get(int(g))) for g in gammas]
     extra = ("--projection", projection) if projection else ()
@@ -55,6 +58,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--table", type=int, choices=[1, 2], default=1)
     p.add_argument("--gammas", type=float, nargs="+", default=[0, 10, -10, 15, -15], help="table 1 rows")
     p.add_argument("--projection", choices=["viewer", "fresco"], help="table 2: override the scenarios' (viewer)")
+    p.add_argument("--scenarios", nargs="+", default=[], metavar="FILE",
+                   help="table 2 rows from these scenario files instead of the paper's four walls")
     p.add_argument("--cases", nargs="+", default=CASES)
     p.add_argument("--seeds", type=int, nargs="+", default=[1])
     p.add_argument("--jobs", type=int, default=2)
@@ -130,9 +135,10 @@ def render(args: argparse.Namespace, rows: list[Row], results: list[dict]) -> st
     else:
         head = "angles (deg)"
         projection = args.projection or "viewer"
-        md = (f"RMSE of dot positions (cm), mean ± std over seeds {seeds}; three-segment walls (widths 2.0, 1.2, "
-              f"2.0 m, corners at x ~ ±0.6 m), placement as assumed, delta = [0, -1.1, 0] m, {projection} "
-              f"projection, 140 drawing dots.\n\n")
+        walls = ("the scenario files named" if args.scenarios else
+                 "three-segment walls (widths 2.0, 1.2, 2.0 m, corners at x ~ ±0.6 m)")
+        md = (f"RMSE of dot positions (cm), mean ± std over seeds {seeds}; {walls}, placement as assumed, "
+              f"delta = [0, -1.1, 0] m, {projection} projection, 140 drawing dots.\n\n")
     md += table(results, args.cases, rows, head)
     md += "\nLocaliser error at contacts (RMSE, cm):\n\n" + table(
         results, args.cases, rows, head, lambda r: r.get("localizer_rmse_cm"), with_paper=False)
@@ -157,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    rows = table_rows(args.table, args.gammas, args.projection)
+    rows = table_rows(args.table, args.gammas, args.projection, args.scenarios)
     grid = []
     results = []
     for row, c, sd in itertools.product(rows, args.cases, args.seeds):
@@ -180,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
                   flush=True)
     (out / "results.json").write_text(json.dumps(results, indent=2))
     md = render(args, rows, results)
-    (out / f"table{args.table}.md").write_text(md)
+    (out / (f"table{args.table}.md" if not args.scenarios else "scenarios.md")).write_text(md)
     print(md)
     return 0 if all(r["exit"] == 0 for r in results) else 1
 

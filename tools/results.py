@@ -23,7 +23,7 @@ from dotpaint import bus
 from dotpaint.wall import WallGeometry
 
 MATCH_BEFORE_S = 0.3
-MATCH_AFTER_S = 0.1
+MATCH_AFTER_S = 0.3
 CSV_HEADER = ["index", "kind", "ref_x_m", "ref_y_m", "ref_z_m", "hit_x_m", "hit_y_m", "hit_z_m", "painted"]
 
 
@@ -169,6 +169,7 @@ def write_report(path: Path, score: Score, estimate: bus.WallEstimate | None, me
         "dots_planned": len(score.dots),
         "dots_painted": score.painted,
         "stray_marks": len(score.stray_marks),
+        "stray_marks_at": [{"time_s": m.time_s, "pos_w": m.pos_w, "surface": m.surface} for m in score.stray_marks],
         "exactly_once": score.exactly_once,
         "estimate": None if estimate is None else {
             "delta_x_m": estimate.delta_x_m, "delta_y_m": estimate.delta_y_m, "gamma_deg": estimate.gamma_deg},

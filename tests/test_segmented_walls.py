@@ -1,0 +1,63 @@
+"""Segmented walls end to end (sim, mission computer, GCS over loopback), and generalisation to
+random walls no estimator was tuned on."""
+import json
+
+import numpy as np
+import pytest
+
+from conftest import FIXTURES, run_dotpaint
+from tools.random_walls import write_random_walls
+from tools.results import rmse_cm_from_csv
+
+WIDE = str(FIXTURES / "wide_drawing.csv")  # 22 dots over the whole width: every segment is painted
+PAPER_WALLS = ["wall3-m10-0-p10", "wall3-m15-0-p15", "wall3-p10-0-p10", "wall3-m10-0-m10"]
+
+
+def run(out, scenario, estimator, instance, *extra):
+    proc = run_dotpaint("run", "--scenario", scenario, "--estimator", estimator, "--localization", "gt",
+                        "--drawing", WIDE, "--instance", str(instance), "--out", str(out), "--quiet", *extra)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads((out / "report.json").read_text())
+    assert report["exactly_once"] and report["dots_painted"] == report["dots_planned"]
+    return report
+
+
+@pytest.fixture(scope="module")
+def paper_walls_best(tmp_path_factory):
+    root = tmp_path_factory.mktemp("wall3")
+    return {name: (root / name, run(root / name, name, "best", 40 + k)) for k, name in enumerate(PAPER_WALLS)}
+
+
+@pytest.mark.parametrize("name", PAPER_WALLS)
+def test_best_paints_the_papers_walls_and_models_them(paper_walls_best, name):
+    out, report = paper_walls_best[name]
+    assert report["projection"] == "viewer" and report["rmse_cm"] < 1.0
+    assert report["rmse_cm"] == pytest.approx(rmse_cm_from_csv(out / "dots.csv"), abs=1e-3)
+    model = json.loads((out / "wall_model.json").read_text())
+    assert len(model["estimated"]["segments"]) == 3
+    assert model["score"]["max_abs_angle_error_deg"] < 1.0 and model["score"]["max_corner_error_m"] < 0.03
+
+
+def test_fresco_unrolls_the_drawing_on_the_surface(tmp_path):
+    report = run(tmp_path, "wall3-m15-0-p15", "best", 44, "--projection", "fresco")
+    assert report["projection"] == "fresco" and report["rmse_cm"] < 2.0
+    refs = np.loadtxt(tmp_path / "dots.csv", delimiter=",", skiprows=1, usecols=(2, 3, 4), max_rows=30)
+    assert np.min(refs[:, 0]) > -1.7  # unrolled on a bent wall: the ends come in, seen from the front
+
+
+def test_paper_and_none_on_a_segmented_wall(tmp_path):
+    paper = run(tmp_path / "paper", "wall3-p10-0-p10", "paper", 45)
+    assert paper["wall_model"]["segments_estimated"] >= 2
+    assert (tmp_path / "paper" / "wall_model.json").exists()
+    none = run(tmp_path / "none", "wall3-p10-0-p10", "none", 46)
+    assert none["wall_model"] is None and not (tmp_path / "none" / "wall_model.json").exists()
+
+
+def test_best_generalises_to_random_walls(paper_walls_best, tmp_path):
+    """Seeded random walls (2-4 segments, widths 0.8-2 m, angles within 20 deg, convex and concave
+    corners): best's RMSE stays within 1.5x of its mean on the paper's four walls."""
+    reference_cm = np.mean([report["rmse_cm"] for _, report in paper_walls_best.values()])
+    paths = write_random_walls(tmp_path / "walls", count=3, seed=2024)
+    for k, path in enumerate(paths):
+        report = run(tmp_path / path.stem, str(path), "best", 47 + k)
+        assert report["rmse_cm"] <= 1.5 * reference_cm, (path.read_text(), report["rmse_cm"], reference_cm)
