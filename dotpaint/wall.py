@@ -132,12 +132,12 @@ def random_wall(rng: np.random.Generator, min_segments: int = 2, max_segments: i
                 drawing_width_m: float = 3.5) -> WallGeometry:
     """A seeded random facade covering a drawing of ``drawing_width_m`` with margin:
     segment widths 0.8-2.0 m (end segments long enough to reach past the drawing),
-    angles within +-20 deg, neighbouring angles at least 5 deg apart (a visible corner)."""
+    angles within +-20 deg, corners turning 5 deg (a visible corner) to 25 deg."""
     n = int(rng.integers(min_segments, max_segments + 1))
     angles = [float(rng.uniform(-20.0, 20.0))]
     while len(angles) < n:
         a = float(rng.uniform(-20.0, 20.0))
-        if abs(a - angles[-1]) >= 5.0:
+        if 5.0 <= abs(a - angles[-1]) <= 25.0:
             angles.append(a)
     widths = [float(rng.uniform(0.8, 2.0)) for _ in range(n)]
     end_extra = max(0.0, (drawing_width_m + 2.0 - sum(widths)) / 2.0)

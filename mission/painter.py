@@ -1,8 +1,9 @@
 """The dot-painting mission as a state machine ticked in vehicle time.
 
 For each planned dot i (paper section 3.2): hold the waiting point
-Q_i = P_i* - [0, Delta, 0] (R_rho) with the yaw reference, approach along
-+y_rho under velocity control until the IMU contact detector fires, record
+Q_i = P_i* - Delta d_i (R_rho; d_i the estimator's approach direction, +y_rho
+in the paper) with the yaw reference, approach along d_i under velocity
+control until the IMU contact detector fires, record
 the contact point (the localisation's position of the drone then), update
 the wall estimate, go back to Q_i, continue.  Everything reaches the vehicle
 as standard MAVLink (arm, NAV_TAKEOFF, DO_SET_MODE offboard, setpoints, RTL).
@@ -90,6 +91,7 @@ class PaintMission:
         self._since_s = 0.0
         self._settled_since: float | None = None
         self._hold = np.zeros(3)
+        self._retreat_psi_rad = 0.0
         self._config_step = 0
         self.reached: list[int] = []  # item seqs painted since the last tick (MISSION_ITEM_REACHED)
 
@@ -314,6 +316,10 @@ class PaintMission:
         state.sortie = self.sortie
         if self.journal is not None:
             self.journal.write_dot(state)  # before this frame is answered
+        # Back off along the line flown, keeping the yaw of the touch: turning with the pad on the
+        # wall swings it back in (a second mark).
+        self._retreat_psi_rad = self.estimator.yaw_reference_rad(dot.ref_w)
+        back = self.estimator.approach_direction_rho(dot.ref_w)
         estimate = self.estimator.add_contact(dot.ref_w, contact, state.contact_psi_rad)
         self._refresh_targets(self.current + 1)
         self.publisher.dot(state)
@@ -321,7 +327,7 @@ class PaintMission:
         self._publish_wall_model(time_s)
         if dot.item_seq is not None:
             self.reached.append(dot.item_seq)
-        self._hold = contact - self.config.retreat_distance_m * self.estimator.approach_direction_rho(self._ref())
+        self._hold = contact - self.config.retreat_distance_m * back
         self._enter(Phase.RETREAT, time_s)
 
     def _refresh_targets(self, first: int) -> None:
@@ -350,8 +356,10 @@ class PaintMission:
             offset = self._waiting_point() - pos
             cross = offset - (offset @ direction) * direction
             return Setpoint(psi, velocity_rho_mps=c.approach_speed_mps * direction + c.hold_gain_per_s * cross)
-        if self.phase in (Phase.RETREAT, Phase.OFFBOARD):
-            return Setpoint(self.vehicle.psi_rad if self.phase == Phase.OFFBOARD else psi, position_rho_m=self._hold)
+        if self.phase == Phase.RETREAT:
+            return Setpoint(self._retreat_psi_rad, position_rho_m=self._hold)
+        if self.phase == Phase.OFFBOARD:
+            return Setpoint(self.vehicle.psi_rad, position_rho_m=self._hold)
         return Setpoint(self.vehicle.psi_rad, position_rho_m=self.vehicle.position_rho_m.copy())
 
     def _fail(self, now_s: float, why: str) -> None:

@@ -266,10 +266,11 @@ class BestSegmentsEstimator(SegmentsEstimatorBase):
       first column is aimed with a line of 0.25 m base;
     * lines by total least squares over each segment's contacts, once they span
       ``min_span_m`` in x; before that a segment keeps the angle it was opened with;
-    * a new segment when two contacts in a row are more than ``threshold_m`` off the current
-      line on the same side (only once that line's angle is known; one contact off is kept on
-      the line: localisation jumps); it opens through them and the corner guessed midway from
-      the previous contact; once both lines are fitted the corner is their
+    * a new segment when a contact is more than ``threshold_m`` off the current line (only once
+      that line's angle is known), through it and the corner guessed midway from the previous
+      contact, so the next dot already faces the new segment (a 30 deg turn still facing the
+      old one puts a rotor guard into the wall); it stays tentative until the next contact:
+      back on the old line, it was a localisation jump and folds back; once both lines are fitted the corner is their
       intersection and the contacts are re-partitioned by it (a column just past a corner
       first joins the old segment: its residual is small);
     * a new segment that turns out within ``merge_deg`` of its neighbour is merged back;
@@ -295,7 +296,7 @@ class BestSegmentsEstimator(SegmentsEstimatorBase):
         self.threshold_m = max(0.015, 4.0 * contact_sigma_m)
         self.merge_deg = max(1.5, 200.0 * contact_sigma_m)
         self._fresh_frame = False
-        self._pending: np.ndarray | None = None  # one contact off the current line, not yet a segment
+        self._tentative = False  # the last segment rests on one contact off its neighbour's line
 
     def add_contact(self, ref_w: np.ndarray, contact_rho: np.ndarray, psi_rad: float = 0.0) -> RigidEstimate:
         """Lines are fitted to where the pad touched (the centre plus the pad reach along +y_b at
@@ -314,34 +315,36 @@ class BestSegmentsEstimator(SegmentsEstimatorBase):
             anchored.contacts = [c]
             self.lines[-1] = anchored
             return self._estimate
-        known = current.x_span_m() >= self.min_span_m
-        residual = current.residual_m(c)
-        pending, self._pending = self._pending, None
-        if known and abs(residual) > self.threshold_m:
-            if pending is None:
-                self._pending = c
+        if self._tentative:
+            self._tentative = False
+            old_line = self.lines[-2]
+            if abs(old_line.residual_m(c)) <= self.threshold_m:  # one jump, not a corner: fold it back
+                old_line.contacts.extend(current.contacts + [c])
+                del self.lines[-1]
+                self._refit(len(self.lines) - 1)
                 return self._estimate
-            if residual * current.residual_m(pending) > 0:
-                self._open_segment(current, [pending, c])
-                if len(self.lines) >= 2:
-                    self._settle_corner()
-                return self._estimate
-        current.contacts.extend([p for p in (pending, c) if p is not None])
-        self._refit(len(self.lines) - 1)
+            current.contacts.append(c)
+            self._refit(len(self.lines) - 1)
+        elif current.x_span_m() >= self.min_span_m and abs(current.residual_m(c)) > self.threshold_m:
+            self._open_segment(current, c)
+            self._tentative = True
+            return self._estimate
+        else:
+            current.contacts.append(c)
+            self._refit(len(self.lines) - 1)
         if len(self.lines) >= 2:
             self._settle_corner()
         return self._estimate
 
-    def _open_segment(self, current: Line, contacts: list[np.ndarray]) -> None:
-        """Through the contacts and the corner guessed midway from the previous contact; when that
+    def _open_segment(self, current: Line, c: np.ndarray) -> None:
+        """Through the contact and the corner guessed midway from the previous contact; when that
         guess is too close to tell a slope (< ``min_corner_base_m``), parallel to the current line."""
-        c = np.mean(contacts, axis=0)
-        corner_x = (current.contacts[-1][0] + contacts[0][0]) / 2.0
+        corner_x = (current.contacts[-1][0] + c[0]) / 2.0
         if abs(c[0] - corner_x) >= self.min_corner_base_m:
             line = line_through(np.array([corner_x, current.y_at(corner_x)]), c, current.angle_rad)
         else:
             line = Line.through(c, current.angle_rad)
-        line.contacts = list(contacts)
+        line.contacts = [c]
         self.lines.append(line)
 
     def _refit(self, k: int) -> None:
@@ -391,7 +394,5 @@ class BestSegmentsEstimator(SegmentsEstimatorBase):
         return np.array([line.normal[0], line.normal[1], 0.0])
 
     def new_frame(self) -> None:
-        if self._pending is not None:
-            self.lines[-1].contacts.append(self._pending)
-            self._pending = None
+        self._tentative = False
         self._fresh_frame = bool(self.lines)

@@ -34,7 +34,7 @@ from dotpaint import bus, frames
 from dotpaint.lifecycle import stop_on_signals
 from dotpaint.px4 import AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID, LinkPorts
 from sim_bridge import world
-from dotpaint.scenario import ScenarioError, load_scenario
+from dotpaint.scenario import BUILTIN, ScenarioError, load_scenario
 from sim_bridge.battery import BatteryParams
 from sim_bridge.sensors import ImuNoise
 from sim_bridge.vehicle import SimVehicle
@@ -50,7 +50,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="dotpaint sim", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--scenario", default="flat",
-                   help="flat (a flat wall), open (no wall) or a scenario file (TOML, read over flat.toml)")
+                   help=f"one of {', '.join(BUILTIN)} (open: no wall) or a scenario file (TOML, read over flat.toml)")
     p.add_argument("--gamma", type=float, help="placement angle error gamma, degrees (overrides the scenario)")
     p.add_argument("--delta-x", type=float, help="placement offset delta_x in R_w, m (overrides the scenario)")
     p.add_argument("--delta-y", type=float, help="placement offset delta_y in R_w, m (overrides the scenario)")

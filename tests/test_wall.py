@@ -57,6 +57,12 @@ def test_random_walls_are_seeded_and_within_the_supported_range():
         wall = random_wall(np.random.default_rng(seed))
         angles = [s.angle_deg for s in wall.segments]
         assert 2 <= len(angles) <= 4 and all(abs(g) <= 20 for g in angles)
-        assert all(abs(p - q) >= 5 for p, q in zip(angles, angles[1:]))
+        assert all(5 <= abs(p - q) <= 25 for p, q in zip(angles, angles[1:]))
         v = wall.vertices_xy()
         assert v[0][0] < -2.0 and v[-1][0] > 2.0  # the drawing and its registration dots are on the wall
+
+
+def test_random_walls_have_convex_and_concave_corners():
+    turns = [b.angle_deg - a.angle_deg for seed in range(10)
+             for wall in [random_wall(np.random.default_rng(seed))] for a, b in zip(wall.segments, wall.segments[1:])]
+    assert min(turns) < 0 < max(turns)
