@@ -270,7 +270,8 @@ class BestSegmentsEstimator(SegmentsEstimatorBase):
       that line's angle is known), through it and the corner guessed midway from the previous
       contact, so the next dot already faces the new segment (a 30 deg turn still facing the
       old one puts a rotor guard into the wall); it stays tentative until the next contact:
-      back on the old line, it was a localisation jump and folds back; once both lines are fitted the corner is their
+      back on the old line (and closer to it than to the new one), it was a localisation jump
+      and folds back; once both lines are fitted the corner is their
       intersection and the contacts are re-partitioned by it (a column just past a corner
       first joins the old segment: its residual is small);
     * a new segment that turns out within ``merge_deg`` of its neighbour is merged back;
@@ -318,7 +319,8 @@ class BestSegmentsEstimator(SegmentsEstimatorBase):
         if self._tentative:
             self._tentative = False
             old_line = self.lines[-2]
-            if abs(old_line.residual_m(c)) <= self.threshold_m:  # one jump, not a corner: fold it back
+            r_old, r_new = abs(old_line.residual_m(c)), abs(current.residual_m(c))
+            if r_old <= self.threshold_m and r_old < r_new:  # one jump, not a corner: fold it back
                 old_line.contacts.extend(current.contacts + [c])
                 del self.lines[-1]
                 self._refit(len(self.lines) - 1)
