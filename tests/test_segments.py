@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from dotpaint.drawing import load_drawing
+from dotpaint.drawing import default_drawing_path, load_drawing
 from dotpaint.scenario import load_scenario
 from dotpaint.wall import WallGeometry, random_wall
 from mission.estimator_choice import make_estimator
@@ -59,7 +59,6 @@ def rmse_cm(hits, wall, projection):
 
 @pytest.fixture(scope="module")
 def drawing():
-    from dotpaint.drawing import default_drawing_path
     return load_drawing(default_drawing_path())
 
 
