@@ -66,6 +66,18 @@ def fit_rigid_2d(contacts_rho: np.ndarray, refs_w: np.ndarray, weights: np.ndarr
     return delta, gamma
 
 
+def fit_line_tls(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """Total least squares line through x-y points: unit normal on the +y (into the wall) side,
+    perpendicular to the points' principal direction, and offset c with n . p = c."""
+    pts = np.asarray(points, float)
+    centre = pts.mean(axis=0)
+    _, _, vt = np.linalg.svd(pts - centre, full_matrices=False)
+    normal = np.array([-vt[0, 1], vt[0, 0]])
+    if normal[1] < 0:
+        normal = -normal
+    return normal, float(normal @ centre)
+
+
 class WallEstimator(Protocol):
     name: str
     registration_sides: tuple[str, ...]  # extra dots painted first, beyond the drawing's "left"/"right" end
@@ -200,11 +212,7 @@ class WallPlaneEstimator(NoEstimator):
             return self._estimate  # the nominal guess, as eq. (2) for the first contact
         if spread:
             self._gamma_known = True
-            centred = pts - pts.mean(axis=0)
-            _, _, vt = np.linalg.svd(centred, full_matrices=False)
-            normal = np.array([-vt[0, 1], vt[0, 0]])  # perpendicular to the principal direction
-            if normal[1] < 0:
-                normal = -normal  # into the wall: +y_rho side
+            normal, _ = fit_line_tls(pts)
             gamma = math.atan2(normal[0], normal[1])
         normal = np.array([math.sin(gamma), math.cos(gamma)])
         delta_y = -float(np.mean(pts @ normal))

@@ -20,7 +20,7 @@ import numpy as np
 
 from dotpaint import bus, frames
 from dotpaint.wall import MAX_ANGLE_DEG
-from mission.estimators import NoEstimator, RigidEstimate
+from mission.estimators import NoEstimator, RigidEstimate, fit_line_tls
 
 MIN_SLOPE_BASE_M = 0.05  # two contacts closer than this in x say nothing about a slope
 
@@ -62,17 +62,6 @@ def line_through(p: np.ndarray, q: np.ndarray, fallback_angle_rad: float) -> Lin
     return Line.through(q, -math.atan(a))
 
 
-def tls_line(points: list[np.ndarray]) -> Line:
-    """Total least squares: the principal direction of the points."""
-    pts = np.array(points)
-    centre = pts.mean(axis=0)
-    _, _, vt = np.linalg.svd(pts - centre, full_matrices=False)
-    n = np.array([-vt[0, 1], vt[0, 0]])
-    if n[1] < 0:
-        n = -n
-    return Line(n, float(n @ centre))
-
-
 def intersect_x(a: Line, b: Line) -> float | None:
     m = np.array([a.normal, b.normal])
     if abs(np.linalg.det(m)) < 1e-6:
@@ -91,12 +80,29 @@ class SegmentsEstimatorBase(NoEstimator):
         self.pad_reach_m = pad_reach_m
         self.lines: list[Line] = []  # in the order they were found
         self.contacts_used = 0
+        self._geometry: tuple[list[Line], list[float]] | None = None  # surface lines and corners, until lines change
+
+    def add_contact(self, ref_w: np.ndarray, contact_rho: np.ndarray, psi_rad: float = 0.0) -> RigidEstimate:
+        self.contacts_used += 1
+        self._add(ref_w, np.asarray(contact_rho, float)[:2], psi_rad)
+        self._geometry = None
+        return self._estimate
+
+    def _add(self, ref_w: np.ndarray, contact_xy: np.ndarray, psi_rad: float) -> None:
+        raise NotImplementedError
 
     # -- geometry -------------------------------------------------------------
-    def _sorted(self) -> list[Line]:
-        """The modelled surface: each line moved by ``surface_shift_m``, ordered by x."""
-        lines = [Line(line.normal, line.offset_m + self.surface_shift_m, line.contacts) for line in self.lines]
-        return sorted(lines, key=lambda line: line.mean_x_m() if line.contacts else 0.0)
+    def _surface_line(self, line: Line) -> Line:
+        return Line(line.normal, line.offset_m + self.surface_shift_m, line.contacts)
+
+    def _surface(self) -> tuple[list[Line], list[float]]:
+        """The modelled surface: the lines moved by ``surface_shift_m`` ordered by x, and their
+        corners (cached: painting asks for it several times a tick)."""
+        if self._geometry is None:
+            lines = sorted((self._surface_line(line) for line in self.lines),
+                           key=lambda line: line.mean_x_m() if line.contacts else 0.0)
+            self._geometry = lines, self._corners_x(lines)
+        return self._geometry
 
     def _corners_x(self, lines: list[Line]) -> list[float]:
         """x of the corner between each pair of neighbours (midway between their contacts if parallel)."""
@@ -108,8 +114,8 @@ class SegmentsEstimatorBase(NoEstimator):
         return corners
 
     def line_at_x(self, x_m: float) -> Line:
-        lines = self._sorted()
-        for line, corner in zip(lines, self._corners_x(lines)):
+        lines, corners = self._surface()
+        for line, corner in zip(lines, corners):
             if x_m < corner:
                 return line
         return lines[-1]
@@ -124,8 +130,7 @@ class SegmentsEstimatorBase(NoEstimator):
 
     def _surface_point_fresco(self, arc_m: float, origin_x_m: float) -> tuple[np.ndarray, Line]:
         """Walk ``arc_m`` along the modelled surface from its point at ``origin_x_m`` (left if < 0)."""
-        lines = self._sorted()
-        corners = self._corners_x(lines)
+        lines, corners = self._surface()
         k = next((i for i, cx in enumerate(corners) if origin_x_m < cx), len(lines) - 1)
         point = np.array([origin_x_m, lines[k].y_at(origin_x_m)])
         left = arc_m < 0
@@ -153,11 +158,11 @@ class SegmentsEstimatorBase(NoEstimator):
         nominal = self._nominal_rho(ref_w)
         if not self.lines:
             return nominal
-        surface, line = self._surface(ref_w, nominal)
+        surface, line = self._surface_point(ref_w, nominal)
         centre = surface - self.pad_reach_m * line.normal
         return np.array([centre[0], centre[1], nominal[2]])
 
-    def _surface(self, ref_w: np.ndarray, nominal: np.ndarray) -> tuple[np.ndarray, Line]:
+    def _surface_point(self, ref_w: np.ndarray, nominal: np.ndarray) -> tuple[np.ndarray, Line]:
         if self.projection == "fresco":
             origin_x = self._nominal_rho(np.array([0.0, 0.0, ref_w[2]]))[0]
             return self._surface_point_fresco(nominal[0] - origin_x, origin_x)
@@ -168,18 +173,19 @@ class SegmentsEstimatorBase(NoEstimator):
         a line fitted to two noisy contacts can be steeper, and yawing that far puts a rotor guard
         into the wall."""
         line = self._line_for(ref_w)
-        if line is None:
-            return -self._estimate.gamma_rad
-        limit = math.radians(MAX_ANGLE_DEG)
-        return -float(np.clip(line.angle_rad, self._estimate.gamma_rad - limit, self._estimate.gamma_rad + limit))
+        return -(self._estimate.gamma_rad if line is None else self._within_wall_range(line.angle_rad))
+
+    def _within_wall_range(self, angle_rad: float) -> float:
+        """``angle_rad`` held within the +-30 deg of the assumed heading a segment may have."""
+        limit, g = math.radians(MAX_ANGLE_DEG), self._estimate.gamma_rad
+        return float(np.clip(angle_rad, g - limit, g + limit))
 
     def wall_model(self, time_s: float) -> bus.WallModel | None:
         """The modelled surface in R_w: segments left to right, ends at the corners or at the
         outermost contacts."""
-        lines = [line for line in self._sorted() if line.contacts]
+        lines, corners = self._surface()
         if not lines:
             return None
-        corners = self._corners_x(lines)
         e = self._estimate
         segments = []
         for k, line in enumerate(lines):
@@ -217,22 +223,20 @@ class PaperSegmentsEstimator(SegmentsEstimatorBase):
 
     def __init__(self, initial: RigidEstimate, projection: str, pad_reach_m: float):
         super().__init__(initial, projection, pad_reach_m)
-        self._last: tuple[np.ndarray, float] | None = None  # previous contact and its x_ref
+        self._previous: np.ndarray | None = None  # the last contact
 
-    def add_contact(self, ref_w: np.ndarray, contact_rho: np.ndarray, psi_rad: float = 0.0) -> RigidEstimate:
-        c = np.asarray(contact_rho, float)[:2]
+    def _add(self, ref_w: np.ndarray, c: np.ndarray, psi_rad: float) -> None:
         x_ref = float(self.target_rho(ref_w)[0])
-        self.contacts_used += 1
-        previous, self._last = self._last, (c, x_ref)
+        previous, self._previous = self._previous, c
         if previous is None:
-            return self._estimate
+            return
         current = self.lines[-1] if self.lines else None
         fallback = current.angle_rad if current is not None else self._estimate.gamma_rad
         if current is None or abs(current.y_at(x_ref) - c[1]) > self.threshold_m:
-            line = line_through(previous[0], c, fallback)
-            line.contacts = [previous[0], c]
+            line = line_through(previous, c, fallback)
+            line.contacts = [previous, c]
             self.lines.append(line)
-            return self._estimate
+            return
         pts = current.contacts + [c]
         xs, ys = np.array([p[0] for p in pts]), np.array([p[1] for p in pts])
         if np.ptp(xs) < MIN_SLOPE_BASE_M:
@@ -242,12 +246,10 @@ class PaperSegmentsEstimator(SegmentsEstimatorBase):
             line = Line.through(np.array([0.0, b]), -math.atan(a))
         line.contacts = pts
         self.lines[-1] = line
-        return self._estimate
 
     def line_at_x(self, x_m: float) -> Line:
         """Eq. (15): the current segment for every later dot (as a surface line)."""
-        current = self.lines[-1]
-        return Line(current.normal, current.offset_m + self.surface_shift_m, current.contacts)
+        return self._surface_line(self.lines[-1])
 
     def target_rho(self, ref_w: np.ndarray) -> np.ndarray:
         """Eq. (15) on the contact line itself (the paper's model is of contact points)."""
@@ -299,23 +301,18 @@ class BestSegmentsEstimator(SegmentsEstimatorBase):
         self._fresh_frame = False
         self._tentative = False  # the last segment rests on one contact off its neighbour's line
 
-    def add_contact(self, ref_w: np.ndarray, contact_rho: np.ndarray, psi_rad: float = 0.0) -> RigidEstimate:
+    def _add(self, ref_w: np.ndarray, contact_xy: np.ndarray, psi_rad: float) -> None:
         """Lines are fitted to where the pad touched (the centre plus the pad reach along +y_b at
         the contact's yaw), so a contact made before the drone faced a new segment is not off."""
-        c = np.asarray(contact_rho, float)[:2] + self.pad_reach_m * np.array([-math.sin(psi_rad), math.cos(psi_rad)])
-        self.contacts_used += 1
-        if not self.lines:
-            line = Line.through(c, self._estimate.gamma_rad)
+        c = contact_xy + self.pad_reach_m * np.array([-math.sin(psi_rad), math.cos(psi_rad)])
+        if not self.lines or self._fresh_frame:  # the first line, or the current one re-anchored
+            angle = self.lines[-1].angle_rad if self.lines else self._estimate.gamma_rad
+            line = Line.through(c, angle)
             line.contacts = [c]
-            self.lines.append(line)
-            return self._estimate
-        current = self.lines[-1]
-        if self._fresh_frame:
+            self.lines[-1:] = [line]
             self._fresh_frame = False
-            anchored = Line.through(c, current.angle_rad)
-            anchored.contacts = [c]
-            self.lines[-1] = anchored
-            return self._estimate
+            return
+        current = self.lines[-1]
         if self._tentative:
             self._tentative = False
             old_line = self.lines[-2]
@@ -324,19 +321,15 @@ class BestSegmentsEstimator(SegmentsEstimatorBase):
                 old_line.contacts.extend(current.contacts + [c])
                 del self.lines[-1]
                 self._refit(len(self.lines) - 1)
-                return self._estimate
-            current.contacts.append(c)
-            self._refit(len(self.lines) - 1)
+                return
         elif current.x_span_m() >= self.min_span_m and abs(current.residual_m(c)) > self.threshold_m:
             self._open_segment(current, c)
             self._tentative = True
-            return self._estimate
-        else:
-            current.contacts.append(c)
-            self._refit(len(self.lines) - 1)
+            return
+        current.contacts.append(c)
+        self._refit(len(self.lines) - 1)
         if len(self.lines) >= 2:
             self._settle_corner()
-        return self._estimate
 
     def _open_segment(self, current: Line, c: np.ndarray) -> None:
         """Through the contact and the corner guessed midway from the previous contact; when that
@@ -354,10 +347,9 @@ class BestSegmentsEstimator(SegmentsEstimatorBase):
         may have), else the same angle through the contacts' mean."""
         line = self.lines[k]
         if line.x_span_m() >= self.min_span_m:
-            fitted = tls_line(line.contacts)
-            limit = math.radians(MAX_ANGLE_DEG)
-            if abs(fitted.angle_rad - self._estimate.gamma_rad) > limit:
-                angle = float(np.clip(fitted.angle_rad, self._estimate.gamma_rad - limit, self._estimate.gamma_rad + limit))
+            fitted = Line(*fit_line_tls(line.contacts))
+            angle = self._within_wall_range(fitted.angle_rad)
+            if angle != fitted.angle_rad:
                 fitted = Line.through(np.mean(line.contacts, axis=0), angle)
         else:
             fitted = Line.through(np.mean(line.contacts, axis=0), line.angle_rad)

@@ -42,12 +42,11 @@ class Row:
 
 
 def table_rows(table: int, gammas: list[float], projection: str | None, scenarios: list[str]) -> list[Row]:
+    extra = ("--projection", projection) if projection else ()
     if scenarios:  # any scenario files, e.g. tools.random_walls
-        extra = ("--projection", projection) if projection else ()
         return [Row(Path(s).stem, Path(s).stem, ("--scenario", s, *extra), None) for s in scenarios]
     if table == 1:
         return [Row(f"{g:+g}", f"g{g:+g}", ("--gamma", str(g)), PAPER_TABLE_1.get(int(g))) for g in gammas]
-    extra = ("--projection", projection) if projection else ()
     suffix = f"_{projection}" if projection else ""
     return [Row(WALL3_ANGLES[s], s + suffix, ("--scenario", s, *extra), PAPER_TABLE_2[s]) for s in PAPER_TABLE_2]
 
