@@ -1,29 +1,27 @@
 """MAVLink 2 over UDP, one socket per link, PX4 SITL style.
 
 A link binds a local port and sends to a remote port on 127.0.0.1 until a
-peer writes to it; from then on it answers the peer's address, as PX4 does.
-Optional MAVLink 2 signing per link (pymavlink's implementation): once a
-key is set, unsigned messages are dropped except HEARTBEAT and
-RADIO_STATUS (PX4's exceptions), and the signing timestamp is persisted so
-that it never goes backwards across restarts.
+peer writes to it; from then on it answers the address of the last message
+it *accepted*, as PX4 does.  Optional MAVLink 2 signing per link: once a key
+is set, unsigned messages are dropped; HEARTBEAT and RADIO_STATUS pass the
+signature check as PX4 lets them, but they change nothing here (no peer
+change, no routing, no forwarding), so no unsigned sender can redirect a
+signed link.  The signing timestamp is persisted so that it never goes
+backwards across restarts.
 """
 from __future__ import annotations
 
-import hashlib
-import socket
 import struct
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from dotpaint.mavlink_udp import bind_udp, enable_signing, new_parser, parse_datagram, receive_all
 from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID
 
-MAX_DATAGRAM = 65535
-UNSIGNED_ALLOWED = {mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_RADIO_STATUS}
-SIGNING_EPOCH_S = 1420070400  # 2015-01-01, MAVLink signing timestamps count 10 us from there
+UNSIGNED_ALLOWED = frozenset({mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
 
 
 @dataclass
@@ -35,22 +33,6 @@ class LinkConfig:
     streams_hz: dict[str, float] = field(default_factory=dict)
     signing_key: bytes | None = None
     signing_state: Path | None = None  # where the signing timestamp is kept
-
-
-def read_key_file(path: Path) -> bytes:
-    """A 32-byte key: 32 raw bytes, 64 hex digits, or a passphrase (sha256, as MAVProxy)."""
-    data = path.read_bytes()
-    if len(data) == 32:
-        return data
-    text = data.decode("utf-8").strip()
-    try:
-        if len(text) == 64:
-            return bytes.fromhex(text)
-    except ValueError:
-        pass
-    if not text:
-        raise ValueError(f"{path}: empty signing key file")
-    return hashlib.sha256(text.encode()).digest()
 
 
 class TlogWriter:
@@ -71,16 +53,13 @@ class UdpLink:
     def __init__(self, config: LinkConfig, tlog: TlogWriter | None = None):
         self.config = config
         self.tlog = tlog
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
-        self.sock.bind((config.host, config.local_port))
-        self.sock.setblocking(False)
+        self.sock = bind_udp(config.host, config.local_port, f"vehicle {config.name} link")
         self.peer: tuple[str, int] = (config.host, config.remote_port)
-        self.mav = mavlink.MAVLink(None, srcSystem=AUTOPILOT_SYSID, srcComponent=AUTOPILOT_COMPID)
-        self.mav.robust_parsing = True
+        self.mav = new_parser(AUTOPILOT_SYSID, AUTOPILOT_COMPID)
         self.seen: set[tuple[int, int]] = set()  # (sysid, compid) heard on this link
-        self.rejected = 0  # messages dropped by signing
-        self._outbox: list[bytes] = []
+        self.ignored_unsigned = 0  # unsigned HEARTBEAT / RADIO_STATUS on a signed link
+        self._outbox: list[tuple[mavlink.MAVLink_message, mavlink.MAVLink]] = []
+        self.last_datagram: list[tuple[mavlink.MAVLink_message, mavlink.MAVLink]] = []  # the last flush
         if config.signing_key is not None:
             self.set_signing_key(config.signing_key)
 
@@ -93,13 +72,7 @@ class UdpLink:
         return self.mav.signing.secret_key is not None
 
     def set_signing_key(self, key: bytes) -> None:
-        s = self.mav.signing
-        s.secret_key = key
-        s.sign_outgoing = True
-        s.link_id = 0
-        s.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_ALLOWED
-        now = int((time.time() - SIGNING_EPOCH_S) * 1e5)
-        s.timestamp = max(now, self._stored_timestamp() + 1, s.timestamp)
+        enable_signing(self.mav, key, UNSIGNED_ALLOWED, self._stored_timestamp())
 
     def _stored_timestamp(self) -> int:
         path = self.config.signing_state
@@ -114,24 +87,19 @@ class UdpLink:
     def send(self, msg: mavlink.MAVLink_message) -> None:
         self.send_bytes(self._pack(msg))
 
-    def queue(self, msg: mavlink.MAVLink_message) -> None:
+    def queue(self, msg: mavlink.MAVLink_message, mav: mavlink.MAVLink | None = None) -> None:
         """Hold a message for :meth:`flush`: one datagram carries many messages.
 
         MAVLink over UDP is a byte stream cut into datagrams; every parser
         (pymavlink, MAVSDK, QGC) takes several messages per datagram, and one
         sendto per frame instead of per message is most of a loopback
-        simulator's I/O cost.
+        simulator's I/O cost.  ``mav``: the packer of another component
+        sharing this link (the tracker, compid 197).
         """
-        self._outbox.append(self._pack(msg))
+        self._outbox.append((msg, mav or self.mav))
 
-    def queue_raw(self, packed: bytes) -> None:
-        """Queue a message another component packed (a sensor sharing this link)."""
-        if self.tlog is not None:
-            self.tlog.write(packed)
-        self._outbox.append(packed)
-
-    def _pack(self, msg: mavlink.MAVLink_message) -> bytes:
-        packed = msg.pack(self.mav)
+    def _pack(self, msg: mavlink.MAVLink_message, mav: mavlink.MAVLink | None = None) -> bytes:
+        packed = msg.pack(mav or self.mav)
         if self.tlog is not None:
             self.tlog.write(packed)
         return packed
@@ -144,8 +112,13 @@ class UdpLink:
 
     def flush(self) -> None:
         if self._outbox:
-            data, self._outbox = b"".join(self._outbox), []
-            self.send_bytes(data)
+            self.last_datagram, self._outbox = self._outbox, []
+            self.resend_last()
+
+    def resend_last(self) -> None:
+        """Send the last flushed messages (again), freshly packed: a signed peer refuses replays."""
+        if self.last_datagram:
+            self.send_bytes(b"".join(self._pack(msg, mav) for msg, mav in self.last_datagram))
 
     def send_bytes(self, data: bytes) -> None:
         try:
@@ -154,21 +127,20 @@ class UdpLink:
             pass  # nobody listening yet / buffer full: UDP semantics
 
     def receive(self) -> list[mavlink.MAVLink_message]:
+        """The messages this link accepts; only they move the peer (the address answered)."""
         messages = []
-        while True:
-            try:
-                data, addr = self.sock.recvfrom(MAX_DATAGRAM)
-            except (BlockingIOError, ConnectionRefusedError):
-                return messages
-            for msg in self.mav.parse_buffer(data) or []:
-                if msg.get_type() == "BAD_DATA":
-                    self.rejected += int(self.signed)
+        signed = self.signed
+        for data, addr in receive_all(self.sock):
+            for msg in parse_datagram(self.mav, data):
+                if signed and not msg.get_signed():
+                    self.ignored_unsigned += 1
                     continue
                 self.peer = addr
                 self.seen.add((msg.get_srcSystem(), msg.get_srcComponent()))
                 if self.tlog is not None:
                     self.tlog.write(msg.get_msgbuf())
                 messages.append(msg)
+        return messages
 
     def fileno(self) -> int:
         return self.sock.fileno()

@@ -83,7 +83,8 @@ class AutopilotNode:
         # One mission store for all links; answers go back on the link that asked.
         self._reply_link: UdpLink | None = None
         self.missions = MissionServer(self._reply, self.links[0].link.mav, mission_exec.item_error,
-                                      mission_exec.MAX_ITEMS, on_change=self._mission_changed)
+                                      mission_exec.MAX_ITEMS, clock=lambda: hal.time_us() * 1e-6,
+                                      on_change=self._mission_changed)
         self.message_hooks: list[Callable[[UdpLink, mavlink.MAVLink_message], None]] = []
         self._last_tick_us: int | None = None
         self.pose = self.vision.pose(0.0) if vision is not None else hal.read_pose()
@@ -284,6 +285,7 @@ class AutopilotNode:
         else:
             motors = self.controller.update(dt_s, setpoint, pose, imu.gyro_frd_radps).motors
         self.hal.write_motors(motors)
+        self.missions.poll()  # re-request a lost item, cancel a stalled upload (PX4: every 250 ms)
         self._mission_progress()
         self._stream(now_us)
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
@@ -27,6 +27,7 @@ class DrawingError(ValueError):
 class Dot:
     x_m: float
     z_m: float
+    line: int = field(default=0, compare=False)  # where it was read (0: not from a file)
 
 
 def default_drawing_path() -> Path:
@@ -40,6 +41,10 @@ def load_drawing(path: str | Path) -> list[Dot]:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise DrawingError(f"{path}: cannot read drawing: {exc.strerror}") from exc
+    except UnicodeDecodeError as exc:
+        raise DrawingError(f"{path}: not a text drawing (byte {exc.start} is not UTF-8)") from None
+    if "\x00" in text:
+        raise DrawingError(f"{path}: not a text drawing (it holds NUL bytes)")
     rows = [(n, line) for n, line in enumerate(text.splitlines(), start=1)
             if line.strip() and not line.lstrip().startswith("#")]
     if not rows:
@@ -63,7 +68,7 @@ def load_drawing(path: str | Path) -> list[Dot]:
             values.append(value)
         if values[1] < 0.0:
             raise DrawingError(f"{path}:{line_no}: field z_m: {values[1]} is below the floor")
-        dots.append(Dot(*values))
+        dots.append(Dot(*values, line=line_no))
     if not dots:
         raise DrawingError(f"{path}: drawing has a header but no dots")
     return dots

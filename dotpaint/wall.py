@@ -33,6 +33,7 @@ import numpy as np
 PROJECTIONS = ("viewer", "fresco")
 MAX_SEGMENTS = 6
 MAX_ANGLE_DEG = 30.0
+HEIGHT_M = 3.5  # every wall stands this high from the floor (z = 0)
 
 
 @dataclass(frozen=True)
@@ -82,6 +83,13 @@ class WallGeometry:
             points.append(points[-1] + s.width_m * s.direction)
         points = np.array(points)
         return points - self._point_at_arc(points, self.length_m / 2.0)
+
+    def drawing_x_range_m(self, projection: str) -> tuple[float, float]:
+        """The drawing's x values that land on this wall: R_w x for viewer, arc from O_w for fresco."""
+        if projection == "fresco":
+            return -self.length_m / 2.0, self.length_m / 2.0
+        vx = self.vertices_xy()[:, 0]
+        return float(vx[0]), float(vx[-1])
 
     def corners_xy(self) -> np.ndarray:
         return self.vertices_xy()[1:-1]

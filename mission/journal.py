@@ -33,21 +33,32 @@ class Journal:
         self._file = None
 
     def load(self) -> JournalState | None:
-        """The state recorded so far; None if there is no journal yet.  Raises on a corrupt line."""
+        """The state recorded so far; None if there is no journal yet.  Raises on a corrupt line.
+
+        A last line without its newline was cut by a kill mid-write: it never
+        happened, and it is cut off the file so that the next line starts clean.
+        """
         if not self.path.exists():
             return None
         state = None
-        with open(self.path, encoding="utf-8") as f:
-            for line_no, line in enumerate(f, start=1):
+        good_bytes = 0
+        with open(self.path, "rb") as f:
+            for line_no, raw in enumerate(f, start=1):
+                if not raw.endswith(b"\n"):
+                    break  # torn: truncated below
+                good_bytes += len(raw)
+                line = raw.decode("utf-8", errors="replace")
                 if not line.strip():
                     continue
                 try:
                     record = json.loads(line)
                 except json.JSONDecodeError as exc:
-                    if line.endswith("\n"):
-                        raise ValueError(f"{self.path}:{line_no}: corrupt journal line: {exc}") from None
-                    break  # a last line cut by a kill mid-write: it never happened
+                    raise ValueError(f"{self.path}:{line_no}: corrupt journal line: {exc}") from None
                 state = self._apply(state, record, line_no)
+        if good_bytes < self.path.stat().st_size:
+            with open(self.path, "r+b") as f:
+                f.truncate(good_bytes)
+                os.fsync(f.fileno())
         return state
 
     def _apply(self, state: JournalState | None, record: dict, line_no: int) -> JournalState:

@@ -1,43 +1,74 @@
 """The mission computer's MAVLink link to its autopilot (PX4 or ours).
 
-Plain pymavlink over UDP: listens where PX4 SITL's API link sends (14540),
-answers the autopilot's address, identifies as sysid 1 / compid 191.
+One UDP socket where PX4 SITL's API link sends (14540 + N), identifying as
+sysid 1 / compid 191.  It answers one peer: the address its autopilot's
+HEARTBEAT (system ``target_system``, compid 1) comes from; until that peer
+has been silent for ``PEER_SILENT_S`` no other address is heard, so a
+stranger's datagrams (forged or not) neither steer the vehicle state nor
+draw our setpoints away.  With a signing key every message must be signed.
 """
 from __future__ import annotations
 
 import os
+import time
 
-os.environ.setdefault("MAVLINK20", "1")  # before pymavlink.mavutil is imported
+os.environ.setdefault("MAVLINK20", "1")
 
-from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from dotpaint.px4 import AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID  # noqa: E402
+from dotpaint.mavlink_udp import bind_udp, enable_signing, new_parser, parse_datagram, receive_all  # noqa: E402
+from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID  # noqa: E402
+
+PEER_SILENT_S = 2.0
 
 
 class VehicleLink:
-    def __init__(self, url: str):
-        self.conn = mavutil.mavlink_connection(url, source_system=AUTOPILOT_SYSID,
-                                               source_component=MISSION_COMPUTER_COMPID, dialect="common")
-        self.mav: mavlink.MAVLink = self.conn.mav
-        self.mav.robust_parsing = True
+    def __init__(self, port: int, target_system: int = AUTOPILOT_SYSID, signing_key: bytes | None = None,
+                 host: str = "127.0.0.1"):
+        self.sock = bind_udp(host, port, "mission computer MAVLink")
+        self.mav = new_parser(AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID)
+        if signing_key is not None:
+            enable_signing(self.mav, signing_key)  # nothing unsigned is accepted
+        self.target_system = target_system
+        self.peer: tuple[str, int] | None = None
+        self.last_heard_s = -1.0  # wall clock of the peer's last accepted message
+        self.ignored = 0  # messages from other addresses
 
     def receive(self) -> list[mavlink.MAVLink_message]:
-        """Every message waiting on the socket (non-blocking)."""
+        """Every accepted message waiting on the socket (non-blocking)."""
         messages = []
-        while True:
-            data = self.conn.recv()
-            if not data:
-                return messages
-            messages.extend(m for m in self.mav.parse_buffer(data) or [] if m.get_type() != "BAD_DATA")
+        for data, addr in receive_all(self.sock):
+            parsed = parse_datagram(self.mav, data)
+            if addr != self.peer:
+                if not self._adopt(addr, parsed):
+                    self.ignored += len(parsed)
+                    continue
+            self.last_heard_s = time.monotonic()
+            messages.extend(parsed)
+        return messages
+
+    def _adopt(self, addr: tuple[str, int], parsed: list[mavlink.MAVLink_message]) -> bool:
+        """A new peer only on its autopilot's heartbeat, and only if the old one went silent."""
+        if self.peer is not None and time.monotonic() - self.last_heard_s < PEER_SILENT_S:
+            return False
+        if not any(m.get_type() == "HEARTBEAT" and self.from_autopilot(m) for m in parsed):
+            return False
+        self.peer = addr
+        return True
+
+    def from_autopilot(self, msg: mavlink.MAVLink_message) -> bool:
+        return msg.get_srcSystem() == self.target_system and msg.get_srcComponent() == AUTOPILOT_COMPID
 
     def send(self, msg: mavlink.MAVLink_message) -> None:
-        if not self.conn.clients:
+        if self.peer is None:
             return  # nobody heard yet: nowhere to answer
-        self.conn.write(msg.pack(self.mav))
+        try:
+            self.sock.sendto(msg.pack(self.mav), self.peer)
+        except (ConnectionRefusedError, BlockingIOError):
+            pass  # UDP semantics
 
     def fileno(self) -> int:
-        return self.conn.port.fileno()
+        return self.sock.fileno()
 
     def close(self) -> None:
-        self.conn.close()
+        self.sock.close()

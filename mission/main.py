@@ -23,8 +23,11 @@ import zenoh
 
 from dotpaint import bus, frames
 from dotpaint.lifecycle import stop_on_signals
-from dotpaint.px4 import API_REMOTE_PORT, MISSION_COMPUTER_COMPID, TYPE_MASK_POSITION_YAW, TYPE_MASK_VELOCITY_YAW
-from mission.commands import CommandSender
+from dotpaint.mavlink_udp import PortInUse, read_key_file
+from dotpaint.ports import Port, check_free
+from dotpaint.px4 import (AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID, TYPE_MASK_POSITION_YAW, TYPE_MASK_VELOCITY_YAW,
+                          LinkPorts)
+from mission.actions import VehicleActions
 from mission.drawing_upload import DrawingReceiver
 from dotpaint.wall import PROJECTIONS
 from mission.estimator_choice import ESTIMATORS, WALL_MODELS, make_estimator
@@ -38,6 +41,8 @@ from mission.publisher import StatePublisher
 from mission.vehicle_state import VehicleState
 
 TICK_S = 0.02
+LINK_LOST_S = 3.0  # no message from the autopilot for this long (wall clock): it is gone
+STATUS_REPEAT_S = 1.0  # the status is put again this often: a late or reconnected listener sees the last one
 # Localisation error at contacts, as it matters to the wall fit: ground truth, or the tracker + EKF,
 # whose drift moves contacts 3-6 cm off a line fitted over the ~150 s a segment takes.
 CONTACT_SIGMA_M = {"gt": 0.002, "vo": 0.015}
@@ -47,7 +52,10 @@ HEARTBEAT_S = 1.0
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="dotpaint mission", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--url", default=f"udpin:127.0.0.1:{API_REMOTE_PORT}", help="pymavlink URL of the autopilot link")
+    p.add_argument("--instance", type=int, default=0, help="vehicle instance N: MAVLink port 14540 + N, zenoh 7447 + 10 N")
+    p.add_argument("--url", help="where to listen for the autopilot, udpin:HOST:PORT (default udpin:127.0.0.1:14540 + N)")
+    p.add_argument("--target-system", type=int, default=AUTOPILOT_SYSID, help="the autopilot's MAVLink system id")
+    p.add_argument("--signing-key", type=Path, help="MAVLink 2 signing key file: sign everything, accept only signed")
     p.add_argument("--estimator", default="paper", choices=ESTIMATORS)
     p.add_argument("--wall-model", default="flat", choices=WALL_MODELS,
                    help="what the operator knows: a flat wall, or flat segments of unknown number and angles")
@@ -66,26 +74,39 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--journal", type=Path, help="durable mission state (JSON lines); resumed from if it exists")
     p.add_argument("--return-battery", type=float, default=PainterConfig.return_battery_fraction,
                    help="go home for a fresh battery below this state of charge (0..1), between dots")
-    p.add_argument("--zenoh-port", type=int, default=7447, help="zenoh listen port on 127.0.0.1")
-    p.add_argument("--vehicle", default="v0", help="zenoh namespace")
+    p.add_argument("--zenoh-port", type=int, help="zenoh listen port on 127.0.0.1 (default 7447 + 10 N)")
+    p.add_argument("--vehicle", help="zenoh namespace (default vN)")
     p.add_argument("--exit-when-done", action="store_true", help="exit once the mission completed or failed")
     args = p.parse_args(argv)
     if args.standoff <= 0 or args.approach_speed <= 0:
         p.error("--standoff and --approach-speed must be > 0")
     if not 0.0 <= args.return_battery < 1.0:
         p.error("--return-battery must be within 0..1")
+    try:
+        ports = LinkPorts.for_instance(args.instance)
+    except ValueError as exc:
+        p.error(str(exc))
+    args.url = args.url or f"udpin:127.0.0.1:{ports.api_remote}"
+    scheme, _, address = args.url.partition(":")
+    host, _, port = address.rpartition(":")
+    if scheme != "udpin" or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        p.error(f"--url {args.url!r}: expected udpin:HOST:PORT")
+    args.host, args.port = host, int(port)
+    args.zenoh_port = args.zenoh_port or bus.zenoh_ports(args.instance)[0]
+    args.vehicle = args.vehicle or f"v{args.instance}"
     return args
 
 
 class MissionComputer:
     def __init__(self, args: argparse.Namespace, session: zenoh.Session):
         self.args = args
-        self.link = VehicleLink(args.url)
+        key = read_key_file(args.signing_key) if args.signing_key else None
+        self.link = VehicleLink(args.port, args.target_system, key, args.host)
         self.vehicle = VehicleState(use_local_position=args.localization == "gt")
         self.localizer = VioLocalizer() if args.localization == "vo" else None
         self._vo_yaw_ned = 0.0
         self.publisher = StatePublisher(session, args.vehicle)
-        self.commands = CommandSender(self.link.send, self.link.mav)
+        self.actions = VehicleActions(self.link.send, self.link.mav, self.vehicle)
         initial = RigidEstimate(np.array([0.0, -args.nominal_distance, args.home_height]), 0.0, 0)
         config = PainterConfig(standoff_m=args.standoff, approach_speed_mps=args.approach_speed,
                                return_battery_fraction=args.return_battery)
@@ -93,41 +114,62 @@ class MissionComputer:
         saved = self.journal.load() if self.journal else None
         estimator = make_estimator(args.estimator, initial, args.wall_model, args.projection, args.pad_reach,
                                    CONTACT_SIGMA_M[args.localization])
-        self.mission = PaintMission(config, estimator, self.commands,
+        self.mission = PaintMission(config, estimator, self.actions,
                                     self.publisher, self.vehicle, self.journal, odometry_resets=self.localizer is not None)
         self.receiver = DrawingReceiver(self.link.send, self.link.mav)
         if saved is not None:
             self.receiver.locked = True
             self.mission.resume(saved, 0.0)
         self.stop = False
+        self.exit_code = 0
         self._last_heartbeat_wall = 0.0
         self._last_heartbeat_vehicle = -math.inf
+        self._last_status_wall = 0.0
+        self._last_imu_us = -1
+        self._last_vision_us = -1
+        self._answered_ms = -1  # the last lockstep frame answered
+        self._last_setpoint: mavlink.MAVLink_message | None = None
 
     # -- message handling -----------------------------------------------------
     def handle(self, msg) -> float | None:
         """Process one message; returns a lockstep frame time if it is a frame mark."""
-        self.vehicle.update(msg)
         kind = msg.get_type()
+        if kind == "ODOMETRY" and msg.get_srcComponent() == mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY:
+            self._vision(msg)
+            return None
+        if kind.startswith("MISSION_") and getattr(msg, "target_component", None) == MISSION_COMPUTER_COMPID:
+            self._drawing(msg)
+        elif kind == "COMMAND_LONG" and msg.target_component == MISSION_COMPUTER_COMPID:
+            self._command(msg)
+        if not self.link.from_autopilot(msg):
+            return None  # the vehicle state is the autopilot's word only
+        if kind == "HIGHRES_IMU":
+            if msg.time_usec <= self._last_imu_us:
+                return None  # a frame sent again: already seen
+            self._last_imu_us = msg.time_usec
+        self.vehicle.update(msg)
         if kind == "HIGHRES_IMU":
             if self.localizer is not None:
                 self._localize_imu(msg)
             self.mission.imu(msg.time_usec * 1e-6, msg.yacc)
-        elif kind == "ODOMETRY" and msg.get_srcComponent() == mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY:
-            if self.localizer is not None:
-                sigma = math.sqrt(msg.pose_covariance[0]) if msg.pose_covariance[0] > 0 else 0.01
-                self.localizer.vision(msg.time_usec * 1e-6, np.array([msg.x, msg.y, msg.z]), sigma, msg.reset_counter)
-                self._vo_yaw_ned = frames.yaw_of_rotmat(frames.quat_wxyz_to_rotmat(msg.q))
         elif kind == "COMMAND_ACK":
-            self.commands.handle(msg)
-        elif kind == "SYSTEM_TIME" and msg.get_srcComponent() == 1:
+            self.actions.handle_ack(msg)
+        elif kind == "SYSTEM_TIME":
             return msg.time_boot_ms * 1e-3
-        elif kind.startswith("MISSION_") and getattr(msg, "target_component", None) == MISSION_COMPUTER_COMPID:
-            self.receiver.handle(msg)
-            if self.receiver.dots is not None and not self.mission.running and not self.receiver.locked:
-                self.mission.load(build_plan(self.receiver.dots, self.mission.estimator.registration_sides))
-        elif kind == "COMMAND_LONG" and msg.target_component == MISSION_COMPUTER_COMPID:
-            self._command(msg)
         return None
+
+    def _vision(self, msg) -> None:
+        if self.localizer is None or msg.get_srcSystem() != self.link.target_system or msg.time_usec <= self._last_vision_us:
+            return
+        self._last_vision_us = msg.time_usec
+        sigma = math.sqrt(msg.pose_covariance[0]) if msg.pose_covariance[0] > 0 else 0.01
+        self.localizer.vision(msg.time_usec * 1e-6, np.array([msg.x, msg.y, msg.z]), sigma, msg.reset_counter)
+        self._vo_yaw_ned = frames.yaw_of_rotmat(frames.quat_wxyz_to_rotmat(msg.q))
+
+    def _drawing(self, msg) -> None:
+        self.receiver.handle(msg)
+        if self.receiver.dots is not None and not self.mission.running and not self.receiver.locked:
+            self.mission.load(build_plan(self.receiver.dots, self.mission.estimator.registration_sides))
 
     def _localize_imu(self, msg) -> None:
         t = msg.time_usec * 1e-6
@@ -152,7 +194,7 @@ class MissionComputer:
 
     def _command(self, msg) -> None:
         if msg.command == mavlink.MAV_CMD_MISSION_START:
-            started = self.mission.start(self.vehicle.time_s)
+            started = self.mission.start(self.vehicle.time_s)  # a repeated start is accepted, not a refusal
             self.receiver.locked = self.receiver.locked or started
             result = mavlink.MAV_RESULT_ACCEPTED if started else mavlink.MAV_RESULT_DENIED
         else:
@@ -175,13 +217,17 @@ class MissionComputer:
         self._send_setpoint(now_s, setpoint)  # last: in lockstep it closes the frame
 
     def _send_setpoint(self, now_s: float, sp: Setpoint) -> None:
-        yaw = frames.psi_to_ned_yaw(sp.psi_rad)
-        pos = np.zeros(3) if sp.position_rho_m is None else frames.rho_to_ned(sp.position_rho_m)
-        vel = np.zeros(3) if sp.velocity_rho_mps is None else frames.rho_to_ned(sp.velocity_rho_mps)
-        mask = TYPE_MASK_POSITION_YAW if sp.position_rho_m is not None else TYPE_MASK_VELOCITY_YAW
-        self.link.send(self.link.mav.set_position_target_local_ned_encode(
-            int(round(now_s * 1000)), 1, 1, mavlink.MAV_FRAME_LOCAL_NED, mask, *map(float, pos), *map(float, vel),
-            0.0, 0.0, 0.0, yaw, 0.0))
+        yaw = frames.psi_to_ned_yaw(sp.psi_rad) if math.isfinite(sp.psi_rad) else math.nan
+        if sp.position_rho_m is None and sp.velocity_rho_mps is None:
+            pos, vel = np.full(3, math.nan), np.zeros(3)  # NaN: hold this axis where the vehicle is
+        else:
+            pos = np.zeros(3) if sp.position_rho_m is None else frames.rho_to_ned(sp.position_rho_m)
+            vel = np.zeros(3) if sp.velocity_rho_mps is None else frames.rho_to_ned(sp.velocity_rho_mps)
+        mask = TYPE_MASK_VELOCITY_YAW if sp.velocity_rho_mps is not None else TYPE_MASK_POSITION_YAW
+        self._last_setpoint = self.link.mav.set_position_target_local_ned_encode(
+            int(round(now_s * 1000)), self.link.target_system, 1, mavlink.MAV_FRAME_LOCAL_NED, mask,
+            *map(float, pos), *map(float, vel), 0.0, 0.0, 0.0, yaw, 0.0)
+        self.link.send(self._last_setpoint)
 
     def _heartbeat(self) -> None:
         self.link.send(self.link.mav.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID,
@@ -190,40 +236,72 @@ class MissionComputer:
     # -- loops ----------------------------------------------------------------
     def run(self) -> int:
         next_tick = time.monotonic()
-        last_frame_s: float | None = None
         while not self.stop and not (self.args.exit_when_done and self.mission.done):
             ready, _, _ = select.select([self.link.fileno()], [], [], 0.05)
             for msg in self.link.receive() if ready else []:
                 was_running = self.mission.running
                 frame_s = self.handle(msg)
-                if self.args.lockstep and self.mission.running and not was_running and last_frame_s is not None:
-                    self.tick(last_frame_s)  # answer the frame the simulator is waiting on
-                if frame_s is not None:
-                    last_frame_s = frame_s
-                    if self.args.lockstep and self.mission.running:
-                        self.tick(frame_s)  # in order: this frame's telemetry, nothing later
+                if self.args.lockstep and self.mission.running and not was_running and self._answered_ms >= 0:
+                    self._frame(self._answered_ms * 1e-3, again=True)  # started: answer the awaited frame now
+                if frame_s is not None and self.args.lockstep:
+                    self._frame(frame_s)
             self.receiver.poll()
+            if self._link_lost():
+                return 3
             if not self.mission.running:
                 self._idle_heartbeat()  # no frame answered: simulated time stands still
             elif not self.args.lockstep and time.monotonic() >= next_tick:
                 next_tick += TICK_S
                 self.tick(self.vehicle.time_s)
+            self._repeat_status()
         return 0 if self.mission.phase.name == "COMPLETE" or not self.args.exit_when_done else 1
+
+    def _frame(self, frame_s: float, again: bool = False) -> None:
+        """Lockstep: answer each frame once, in order; a frame sent again gets the same answer again."""
+        frame_ms = int(round(frame_s * 1000))
+        if not self.mission.running:
+            self._answered_ms = max(self._answered_ms, frame_ms) if again else frame_ms
+            return
+        if frame_ms > self._answered_ms or again:
+            self._answered_ms = frame_ms
+            self.tick(frame_s)
+        elif self._last_setpoint is not None:
+            self.link.send(self._last_setpoint)  # its answer was lost: the same answer, freshly signed
+
+    def _link_lost(self) -> bool:
+        """The autopilot (the simulator) went silent: say so and stop; the journal keeps the mission."""
+        heard = self.link.last_heard_s
+        if heard < 0 or time.monotonic() - heard < LINK_LOST_S:
+            return False
+        self.mission.fail(self.vehicle.time_s, f"vehicle link lost: no MAVLink from the autopilot for {LINK_LOST_S:.0f} s")
+        print(f"dotpaint mission: error: {self.mission.message}", file=sys.stderr, flush=True)
+        return True
+
+    def _repeat_status(self) -> None:
+        now = time.monotonic()
+        if now - self._last_status_wall >= STATUS_REPEAT_S:
+            self._last_status_wall = now
+            self.mission.publish_status(self.vehicle.time_s)
 
     def _idle_heartbeat(self) -> None:
         now = time.monotonic()
         if now - self._last_heartbeat_wall >= HEARTBEAT_S:
             self._last_heartbeat_wall = now
             self._heartbeat()
-            self.mission.publish_status(self.vehicle.time_s)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    try:
+        check_free([Port("udp", args.port, "mission computer MAVLink"),
+                    Port("tcp", args.zenoh_port, "mission computer zenoh")], args.instance)
+    except PortInUse as exc:
+        print(f"dotpaint mission: error: {exc}", file=sys.stderr)
+        return 2
     with zenoh.open(bus.loopback_config(listen_port=args.zenoh_port)) as session:
         try:
             computer = MissionComputer(args, session)
-        except ValueError as exc:  # a corrupt journal: refuse to guess
+        except (ValueError, OSError) as exc:  # a corrupt journal, an unreadable key: refuse to guess
             print(f"dotpaint mission: error: {exc}", file=sys.stderr)
             return 2
         stop_on_signals(computer)

@@ -19,7 +19,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from dotpaint import bus
 from dotpaint.px4 import Px4Mode
-from mission.commands import CommandSender
+from mission.actions import Outcome, VehicleActions
 from mission.contact import ContactDetector
 from mission.estimators import RigidEstimate, WallEstimator
 from mission.journal import Journal, JournalState
@@ -64,7 +64,7 @@ class Phase(enum.Enum):
 
 @dataclass
 class Setpoint:
-    """Offboard setpoint in R_rho: position or velocity, with yaw psi."""
+    """Offboard setpoint in R_rho: position or velocity, with yaw psi; neither: hold where it is (NaN)."""
 
     psi_rad: float
     position_rho_m: np.ndarray | None = None
@@ -72,14 +72,17 @@ class Setpoint:
 
 
 class PaintMission:
-    def __init__(self, config: PainterConfig, estimator: WallEstimator, commands: CommandSender,
+    """Decides, each tick, what the vehicle does next; every path back into painting starts at the
+    first unpainted dot (a dot's painted state is journaled at its contact), so no dot is painted twice."""
+
+    def __init__(self, config: PainterConfig, estimator: WallEstimator, actions: VehicleActions,
                  publisher, vehicle: VehicleState, journal: Journal | None = None, odometry_resets: bool = False):
         self.config = config
         self.journal = journal
-        self.odometry_resets = odometry_resets  # on-board odometry: R_rho restarts at every take-off
+        self.odometry_resets = odometry_resets  # on-board odometry: R_rho restarts at every arming
         self.sortie = 0
         self.estimator = estimator
-        self.commands = commands
+        self.actions = actions
         self.publisher = publisher
         self.vehicle = vehicle
         self.detector = ContactDetector()
@@ -91,9 +94,16 @@ class PaintMission:
         self._since_s = 0.0
         self._settled_since: float | None = None
         self._hold = np.zeros(3)
-        self._retreat_psi_rad = 0.0
+        self._hold_psi_rad = 0.0
+        self._backing_off = False
         self._config_step = 0
         self.reached: list[int] = []  # item seqs painted since the last tick (MISSION_ITEM_REACHED)
+        self._handlers = {
+            Phase.CONFIGURE: self._tick_configure, Phase.ARM: self._tick_arm, Phase.TAKEOFF: self._tick_takeoff,
+            Phase.OFFBOARD: self._tick_offboard, Phase.GOTO: self._tick_goto, Phase.APPROACH: self._tick_approach,
+            Phase.RETREAT: self._tick_retreat, Phase.SORTIE_END: self._tick_sortie_end, Phase.SWAP: self._tick_swap,
+            Phase.RETURN: self._tick_return,
+        }
 
     # -- inputs --------------------------------------------------------------
     def load(self, plan: list[PlannedDot]) -> None:
@@ -106,7 +116,8 @@ class PaintMission:
         self._enter(Phase.READY, 0.0)
 
     def resume(self, saved: JournalState, now_s: float) -> None:
-        """Continue a journaled mission: estimator re-fed in painting order, first unpainted dot next."""
+        """Continue a journaled mission: estimator re-fed in painting order; what to do next is
+        decided from the vehicle's state once it is known (:meth:`_take_charge`)."""
         self.plan = [PlannedDot(d.index, d.kind, np.array(d.ref_w), seq) for d, seq in zip(saved.dots, saved.item_seqs)]
         self.states = saved.dots
         sortie = None
@@ -119,22 +130,22 @@ class PaintMission:
         if self.odometry_resets and sortie is not None and sortie != saved.sortie:
             self.estimator.new_frame()
         self.sortie = saved.sortie
-        self._refresh_targets(0)
+        self._refresh_targets()
         for s in self.states:
             self.publisher.dot(s)
         self._publish_estimate(self.estimator.estimate(), now_s)
         self._publish_wall_model(now_s)
-        self.current = next((s.index for s in self.states if not s.painted), len(self.states))
-        if self.current >= len(self.states):
-            self.message = "resumed from journal: every dot already painted"
-            self._enter(Phase.COMPLETE, now_s)
-            return
-        self.message = f"resumed from journal at dot {self.current}"
+        self.current = self._first_unpainted()
+        painted = sum(s.painted for s in self.states)
+        self.message = f"resumed from journal: {painted}/{len(self.states)} dots painted"
         self._enter(Phase.CONFIGURE, now_s)
 
     def start(self, now_s: float) -> bool:
-        if self.phase != Phase.READY:
+        """MAV_CMD_MISSION_START: True if the mission is (now or already) started."""
+        if self.phase in (Phase.WAIT_DRAWING, Phase.FAILED):
             return False
+        if self.phase != Phase.READY:
+            return True  # a repeated start (its first ACK was lost) is the same start
         if self.journal is not None:
             self.journal.write_plan(self.states, [d.item_seq for d in self.plan])
         self._enter(Phase.CONFIGURE, now_s)
@@ -155,65 +166,97 @@ class PaintMission:
 
     # -- tick ----------------------------------------------------------------
     def tick(self, now_s: float) -> Setpoint:
-        self.commands.poll(now_s)
-        handler = getattr(self, f"_tick_{self.phase.name.lower()}", None)
+        self.actions.poll(now_s)
+        handler = self._handlers.get(self.phase)
         if handler is not None:
             handler(now_s)
-        return self._setpoint(now_s)
+        return self._setpoint()
 
     def _tick_configure(self, now_s: float) -> None:
-        """Ask for the telemetry rates contact detection needs (refusal is tolerated)."""
-        cmd = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
-        pending = self.commands.pending
-        if pending is not None and pending.command == cmd and pending.result is None:
+        """Ask for the telemetry rates contact detection needs (refusal is tolerated), then take charge."""
+        if self.actions.current is not None and self.actions.current.outcome == Outcome.PENDING:
             return
-        if not self.vehicle.heartbeat_seen or self.vehicle.landed_state == 0:
-            return  # armed? flying? not known yet (a resumed mission decides on it)
         requests = [(mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, self.config.imu_interval_us),
                     (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, self.config.position_interval_us)]
         if self._config_step < len(requests):
-            self.commands.send(now_s, cmd, *requests[self._config_step])
+            self.actions.set_interval(now_s, *requests[self._config_step])
             self._config_step += 1
-        elif self.vehicle.armed and self.vehicle.landed_state == LANDED_IN_AIR:
-            self._hold = self.vehicle.position_rho_m.copy()  # resumed in flight: take over where it hovers
-            self._enter(Phase.OFFBOARD, now_s)
+        else:
+            self._take_charge(now_s)
+
+    def _take_charge(self, now_s: float) -> None:
+        """Decide from the vehicle's observed state (a new mission, or a restart in any phase)."""
+        v = self.vehicle
+        if not v.heartbeat_seen or v.landed_state == 0:
+            return  # armed? flying? not known yet
+        remaining = self._first_unpainted() < len(self.plan)
+        if v.armed and v.landed_state == LANDED_IN_AIR:
+            if v.mode in (Px4Mode.RTL, Px4Mode.LAND):
+                self._go_home(now_s, Phase.SORTIE_END if remaining else Phase.RETURN)
+            elif v.mode == Px4Mode.TAKEOFF:
+                self._enter(Phase.TAKEOFF, now_s)
+                self.actions.takeoff(now_s)  # already so: done without a command
+            else:
+                self._take_over(now_s)
+        elif v.armed:
+            if remaining and v.battery_fraction >= self.config.return_battery_fraction:
+                self._enter(Phase.TAKEOFF, now_s)
+                self.actions.takeoff(now_s)
+            else:
+                self._go_home(now_s, Phase.SORTIE_END if remaining else Phase.RETURN)
+        elif not remaining:
+            self._enter(Phase.COMPLETE, now_s)
+        elif v.battery_fraction < self.config.return_battery_fraction:
+            self._enter(Phase.SWAP, now_s)
         else:
             self._arm(now_s)
 
     def _arm(self, now_s: float) -> None:
         self._enter(Phase.ARM, now_s)
-        self.commands.send(now_s, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+        self.actions.arm(now_s)
 
     def _tick_arm(self, now_s: float) -> None:
-        cmd = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
-        if self.commands.failed(cmd):
-            self._fail(now_s, "arming refused")
-        elif self.commands.accepted(cmd) and self.vehicle.armed:
+        outcome = self.actions.outcome("arming")
+        if outcome == Outcome.DONE:
+            if self.odometry_resets and self.sortie > 0:
+                self.estimator.new_frame()  # the tracker re-initialises at arming: a new R_rho
             self.sortie += 1
             if self.journal is not None:
                 self.journal.write_sortie(self.sortie)
             self._enter(Phase.TAKEOFF, now_s)
-            self.commands.send(now_s, mavlink.MAV_CMD_NAV_TAKEOFF, *([math.nan] * 7))
+            self.actions.takeoff(now_s)
+        elif outcome is not None and outcome != Outcome.PENDING:
+            self.fail(now_s, self.actions.current.describe())
 
     def _tick_takeoff(self, now_s: float) -> None:
-        cmd = mavlink.MAV_CMD_NAV_TAKEOFF
-        if self.commands.failed(cmd):
-            self._fail(now_s, "takeoff refused")
-        elif self.commands.accepted(cmd) and self.vehicle.landed_state == LANDED_IN_AIR \
-                and self.vehicle.mode == Px4Mode.LOITER:
-            self._hold = self.vehicle.position_rho_m.copy()
-            self._enter(Phase.OFFBOARD, now_s)
+        outcome = self.actions.outcome("takeoff")
+        v = self.vehicle
+        if outcome in (Outcome.REFUSED, Outcome.NO_ANSWER):
+            self.fail(now_s, self.actions.current.describe())
+        elif outcome == Outcome.DONE and v.landed_state == LANDED_IN_AIR and v.mode == Px4Mode.LOITER:
+            self._take_over(now_s, back_off=False)
+
+    def _take_over(self, now_s: float, back_off: bool = True) -> None:
+        """Hold here and switch to OFFBOARD; after an interruption or a restart the hold point is
+        backed off from the wall along the next dot's approach (the pad may be at the wall)."""
+        back = self.estimator.approach_direction_rho(self._ref()) if back_off else np.zeros(3)
+        self._hold = self.vehicle.position_rho_m - self.config.retreat_distance_m * back
+        self._hold_psi_rad = self.vehicle.psi_rad
+        self._backing_off = back_off
+        self.actions.clear()
+        self._enter(Phase.OFFBOARD, now_s)
 
     def _tick_offboard(self, now_s: float) -> None:
-        cmd = mavlink.MAV_CMD_DO_SET_MODE
-        if self.commands.pending is None or self.commands.pending.command != cmd:
+        outcome = self.actions.outcome("offboard")
+        if outcome is None:
             if now_s - self._since_s > 0.3:  # setpoints must stream before the switch
-                main, sub = Px4Mode.OFFBOARD.value
-                self.commands.send(now_s, cmd, 1 | 128, main, sub)
-        elif self.commands.failed(cmd):
-            self._fail(now_s, "offboard refused")
-        elif self.commands.accepted(cmd) and self.vehicle.mode == Px4Mode.OFFBOARD:
-            self._next_dot(now_s, first=True)
+                self.actions.offboard(now_s)
+        elif outcome == Outcome.DONE and self._backing_off:
+            self._enter(Phase.RETREAT, now_s)  # to the hold point, then the next dot
+        elif outcome == Outcome.DONE:
+            self._next_dot(now_s)
+        elif outcome != Outcome.PENDING:
+            self.fail(now_s, self.actions.current.describe())
 
     def _tick_goto(self, now_s: float) -> None:
         if self._interrupted(now_s):
@@ -229,7 +272,7 @@ class PaintMission:
         travelled = (self.vehicle.position_rho_m - self._waiting_point()) @ direction
         if travelled > self.config.standoff_m + self.config.approach_overshoot_m:
             self.detector.disarm()
-            self._fail(now_s, f"no contact for dot {self.current}")
+            self.fail(now_s, f"no contact for dot {self.current}")
 
     def _tick_retreat(self, now_s: float) -> None:
         if self._interrupted(now_s):
@@ -237,16 +280,21 @@ class PaintMission:
         if np.linalg.norm(self.vehicle.position_rho_m - self._hold) < 0.1:
             self._next_dot(now_s)
 
+    def _go_home(self, now_s: float, phase: Phase) -> None:
+        self._enter(phase, now_s)
+        self.actions.return_home(now_s)
+
     def _tick_sortie_end(self, now_s: float) -> None:
-        if not self.vehicle.armed and self.vehicle.landed_state == LANDED_ON_GROUND and now_s - self._since_s > 1.0:
+        v = self.vehicle
+        if self.actions.outcome("return to launch") in (Outcome.REFUSED, Outcome.NO_ANSWER):
+            self.fail(now_s, self.actions.current.describe())
+        elif not v.armed and v.landed_state == LANDED_ON_GROUND and now_s - self._since_s > 1.0:
             self._enter(Phase.SWAP, now_s)
 
     def _tick_swap(self, now_s: float) -> None:
         if now_s - self._since_s > self.config.swap_timeout_s:
-            self._fail(now_s, f"no fresh battery after {self.config.swap_timeout_s:.0f} s on the ground")
+            self.fail(now_s, f"no fresh battery after {self.config.swap_timeout_s:.0f} s on the ground")
         elif self.vehicle.battery_fraction >= self.config.full_battery_fraction:
-            if self.odometry_resets:
-                self.estimator.new_frame()  # the tracker re-initialises at take-off
             self._arm(now_s)
 
     def _interrupted(self, now_s: float) -> bool:
@@ -257,17 +305,17 @@ class PaintMission:
         self.detector.disarm()
         if mode in (Px4Mode.RTL, Px4Mode.LAND):
             self.message = f"autopilot {mode.name} during dot {self.current}: resuming after a battery swap"
-            self._enter(Phase.SORTIE_END, now_s)
+            self._go_home(now_s, Phase.SORTIE_END)
         else:
-            self._hold = self.vehicle.position_rho_m.copy()
-            self._enter(Phase.OFFBOARD, now_s)
+            self.message = f"autopilot {mode.name if mode else 'left OFFBOARD'} during dot {self.current}: taking over"
+            self._take_over(now_s)
         return True
 
     def _tick_return(self, now_s: float) -> None:
-        cmd = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
-        if self.commands.failed(cmd):
-            self._fail(now_s, "RTL refused")
-        elif self.commands.accepted(cmd) and not self.vehicle.armed and self.vehicle.landed_state == LANDED_ON_GROUND:
+        v = self.vehicle
+        if self.actions.outcome("return to launch") in (Outcome.REFUSED, Outcome.NO_ANSWER):
+            self.fail(now_s, self.actions.current.describe())
+        elif not v.armed and v.landed_state == LANDED_ON_GROUND:
             self._enter(Phase.COMPLETE, now_s)
 
     # -- helpers -------------------------------------------------------------
@@ -291,19 +339,19 @@ class PaintMission:
             self._settled_since = now_s
         return now_s - self._settled_since >= c.settle_time_s
 
-    def _next_dot(self, now_s: float, first: bool = False) -> None:
-        if not first:
-            self.current += 1
+    def _first_unpainted(self) -> int:
+        return next((s.index for s in self.states if not s.painted), len(self.states))
+
+    def _next_dot(self, now_s: float) -> None:
+        """The first unpainted dot in painting order, whatever happened since the last one."""
+        self.current = self._first_unpainted()
         if self.current >= len(self.plan):
-            self._enter(Phase.RETURN, now_s)
-            self.commands.send(now_s, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH)
-            return
-        if self.vehicle.battery_fraction < self.config.return_battery_fraction:
-            self._enter(Phase.SORTIE_END, now_s)
-            self.commands.send(now_s, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH)
-            return
-        self._settled_since = None
-        self._enter(Phase.GOTO, now_s)
+            self._go_home(now_s, Phase.RETURN)
+        elif self.vehicle.battery_fraction < self.config.return_battery_fraction:
+            self._go_home(now_s, Phase.SORTIE_END)
+        else:
+            self._settled_since = None
+            self._enter(Phase.GOTO, now_s)
 
     def _on_contact(self, time_s: float) -> None:
         dot = self.plan[self.current]
@@ -318,10 +366,10 @@ class PaintMission:
             self.journal.write_dot(state)  # before this frame is answered
         # Back off along the line flown, keeping the yaw of the touch: turning with the pad on the
         # wall swings it back in (a second mark).
-        self._retreat_psi_rad = self.estimator.yaw_reference_rad(dot.ref_w)
+        self._hold_psi_rad = self.estimator.yaw_reference_rad(dot.ref_w)
         back = self.estimator.approach_direction_rho(dot.ref_w)
         estimate = self.estimator.add_contact(dot.ref_w, contact, state.contact_psi_rad)
-        self._refresh_targets(self.current + 1)
+        self._refresh_targets()
         self.publisher.dot(state)
         self._publish_estimate(estimate, time_s)
         self._publish_wall_model(time_s)
@@ -330,8 +378,8 @@ class PaintMission:
         self._hold = contact - self.config.retreat_distance_m * back
         self._enter(Phase.RETREAT, time_s)
 
-    def _refresh_targets(self, first: int) -> None:
-        for s, d in zip(self.states[first:], self.plan[first:]):
+    def _refresh_targets(self) -> None:
+        for s, d in zip(self.states, self.plan):
             if not s.painted:
                 s.target_rho = self.estimator.target_rho(d.ref_w).tolist()
 
@@ -344,7 +392,7 @@ class PaintMission:
         if model is not None:
             self.publisher.wall(model)
 
-    def _setpoint(self, now_s: float) -> Setpoint:
+    def _setpoint(self) -> Setpoint:
         psi = self.estimator.yaw_reference_rad(self._ref())
         if self.phase == Phase.GOTO:
             return Setpoint(psi, position_rho_m=self._waiting_point())
@@ -356,21 +404,19 @@ class PaintMission:
             offset = self._waiting_point() - pos
             cross = offset - (offset @ direction) * direction
             return Setpoint(psi, velocity_rho_mps=c.approach_speed_mps * direction + c.hold_gain_per_s * cross)
-        if self.phase == Phase.RETREAT:
-            return Setpoint(self._retreat_psi_rad, position_rho_m=self._hold)
-        if self.phase == Phase.OFFBOARD:
-            return Setpoint(self.vehicle.psi_rad, position_rho_m=self._hold)
+        if self.phase in (Phase.RETREAT, Phase.OFFBOARD):
+            return Setpoint(self._hold_psi_rad, position_rho_m=self._hold)
+        if self.vehicle.position_time_s < 0:
+            return Setpoint(math.nan)  # nothing known yet: hold wherever it is
         return Setpoint(self.vehicle.psi_rad, position_rho_m=self.vehicle.position_rho_m.copy())
 
-    def _fail(self, now_s: float, why: str) -> None:
+    def fail(self, now_s: float, why: str) -> None:
         self.message = why
         self._enter(Phase.FAILED, now_s)
         if self.vehicle.armed:
-            self.commands.send(now_s, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+            self.actions.return_home(now_s)  # best effort: bring it home
 
     def _enter(self, phase: Phase, now_s: float) -> None:
-        if phase == Phase.OFFBOARD:
-            self.commands.pending = None  # an earlier mode switch's ACK says nothing about this one
         self.phase = phase
         self._since_s = now_s
         self.publish_status(now_s)

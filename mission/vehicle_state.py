@@ -16,7 +16,7 @@ LANDED_IN_AIR = 2
 @dataclass
 class VehicleState:
     time_s: float = 0.0  # latest vehicle time seen (time_boot_ms / time_usec)
-    heartbeat_seen: bool = False
+    heartbeats: int = 0  # HEARTBEATs received from the autopilot so far
     armed: bool = False
     mode: Px4Mode | None = None
     landed_state: int = 0
@@ -28,10 +28,15 @@ class VehicleState:
     r_ned_from_frd: np.ndarray = field(default_factory=lambda: np.eye(3))  # the autopilot's attitude
     use_local_position: bool = True  # False: the mission's own localiser sets position and velocity
 
+    @property
+    def heartbeat_seen(self) -> bool:
+        return self.heartbeats > 0
+
     def update(self, msg) -> None:
+        """Take one message from the autopilot (the caller checks where it came from)."""
         kind = msg.get_type()
-        if kind == "HEARTBEAT" and msg.get_srcComponent() == 1:
-            self.heartbeat_seen = True
+        if kind == "HEARTBEAT":
+            self.heartbeats += 1
             self.armed = bool(msg.base_mode & 128)
             self.mode = Px4Mode.from_custom_mode(msg.custom_mode)
         elif kind == "LOCAL_POSITION_NED" and self.use_local_position:

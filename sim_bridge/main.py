@@ -26,12 +26,14 @@ import numpy as np
 import zenoh
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.link import LinkConfig, TlogWriter, read_key_file
+from autopilot.link import LinkConfig, TlogWriter
 from autopilot.node import GCS_STREAMS_HZ, AutopilotNode, default_links
 from autopilot.params import ParamStore
 from autopilot.vision_source import VisionPositionSource
 from dotpaint import bus, frames
 from dotpaint.lifecycle import stop_on_signals
+from dotpaint.mavlink_udp import PortInUse, enable_signing, read_key_file
+from dotpaint.ports import Port, check_free
 from dotpaint.px4 import AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID, LinkPorts
 from sim_bridge import world
 from dotpaint.scenario import BUILTIN, ScenarioError, load_scenario
@@ -42,7 +44,8 @@ from sim_bridge.vo import VisualOdometry, VoParams
 
 CONTROL_DT_S = 0.004  # 250 Hz control loop and IMU
 FRAME_TICKS = 5  # 20 ms lockstep frame
-LOCKSTEP_RESEND_S = 0.5
+IDLE_RESEND_S = 0.5  # frame mark + heartbeat again while no mission computer answers yet
+LOCKSTEP_RESEND_S = 0.01  # an overdue answer: the frame (or its answer) was lost, send the frame again
 SWAP_BELOW_FRACTION = 0.9  # the crew only swaps a pack that has been used
 
 
@@ -58,8 +61,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--instance", type=int, default=0, help="PX4 SITL instance: every port + N")
     p.add_argument("--lockstep", action="store_true", help="advance only with the mission computer")
     p.add_argument("--speed", type=float, default=1.0, help="wall-clock speed factor without lockstep")
-    p.add_argument("--zenoh-port", type=int, default=7448, help="zenoh listen port on 127.0.0.1")
-    p.add_argument("--vehicle", default="v0", help="zenoh namespace of this vehicle")
+    p.add_argument("--lockstep-timeout", type=float, metavar="S",
+                   help="the world goes on (in real time) when the mission computer has not answered a frame for "
+                        "S wall-clock seconds, and back in step when it answers again (default: it always waits)")
+    p.add_argument("--zenoh-port", type=int, help="zenoh listen port on 127.0.0.1 (default: 7448 + 10 N)")
+    p.add_argument("--vehicle", help="zenoh namespace of this vehicle (default: vN)")
     p.add_argument("--state-dir", type=Path, default=None,
                    help="where parameters and signing timestamps persist (default ~/.local/state/dotpaint/instance-N)")
     p.add_argument("--signing-key", type=Path, help="MAVLink 2 signing key file (32 bytes, 64 hex digits or passphrase)")
@@ -93,6 +99,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         p.error("--speed must be > 0")
     if args.battery_capacity <= 0 or not 0.0 <= args.battery_start <= 1.0:
         p.error("--battery-capacity must be > 0 and --battery-start within 0..1")
+    if args.zenoh_port is None:
+        args.zenoh_port = bus.zenoh_ports(args.instance)[1]
+    if args.vehicle is None:
+        args.vehicle = f"v{args.instance}"
+    if args.lockstep_timeout is not None and args.lockstep_timeout <= 0:
+        p.error("--lockstep-timeout must be > 0")
     if args.state_dir is None:
         args.state_dir = Path.home() / ".local" / "state" / "dotpaint" / f"instance-{args.instance}"
     try:
@@ -136,6 +148,9 @@ class SimRunner:
         vo_params = VoParams.from_section(args.world.section("vo"))
         self.vo = VisualOdometry(vo_params, np.random.default_rng([args.seed, 1])) if vo_mode else None
         self._vo_mav = mavlink.MAVLink(None, srcSystem=AUTOPILOT_SYSID, srcComponent=mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY)
+        api_config = next(link for link in args.links if link.name == "api")
+        if api_config.signing_key is not None:  # the tracker shares the API link: it signs as the link does
+            enable_signing(self._vo_mav, api_config.signing_key)
         self._was_armed = False
         self.vehicle.battery.consumed_mah = (1.0 - args.battery_start) * args.battery_capacity
         tlog = None
@@ -153,6 +168,7 @@ class SimRunner:
         self._ack_ms = -1
         self._api_queue: collections.deque = collections.deque()
         self._idle_since_s: float | None = None
+        self.free_running = False  # lockstep suspended: the mission computer stopped answering
         self.node.message_hooks.append(self._on_message)
         session.declare_queryable(bus.paint_all_key(args.vehicle), self._on_paint_query)
 
@@ -202,7 +218,7 @@ class SimRunner:
                                                math.nan, math.nan, math.nan, math.nan, math.nan, math.nan, cov,
                                                [math.nan] + [0.0] * 20, sample.reset_counter,
                                                mavlink.MAV_ESTIMATOR_TYPE_VISION, 100)
-            self.api.queue_raw(msg.pack(self._vo_mav))
+            self.api.queue(msg, self._vo_mav)
 
     def frame(self) -> None:
         self._ground_crew()
@@ -229,21 +245,36 @@ class SimRunner:
             self.node.dispatch(state, msg)
 
     def wait_for_mission(self, answer_ms: int) -> None:
-        """Lockstep: apply API messages in order until the answer to ``answer_ms``."""
+        """Lockstep: apply API messages in order until the answer to ``answer_ms``.
+
+        An overdue answer means a lost frame or a lost answer: the frame is sent
+        again (freshly packed), every LOCKSTEP_RESEND_S.  With
+        ``--lockstep-timeout`` a mission computer silent for that long is left
+        behind: the world goes on in real time (:attr:`free_running`).
+        """
         sockets = [s.link.sock for s in self.node.links]
-        last_send = time.monotonic()
+        engaged = self._ack_ms >= 0  # the mission computer has answered before
+        resend_s = LOCKSTEP_RESEND_S if engaged else IDLE_RESEND_S
+        timeout_s = self.args.lockstep_timeout if engaged else None
+        waiting_since = last_send = time.monotonic()
         while self._ack_ms < answer_ms and not self.stop:
             if self._api_queue:
                 self.node.dispatch(self.api_state, self._api_queue.popleft())
                 continue
-            ready, _, _ = select.select(sockets, [], [], LOCKSTEP_RESEND_S)
+            ready, _, _ = select.select(sockets, [], [], resend_s)
             if ready:
                 self._dispatch_link("gcs")
                 self._api_queue.extend(self.api.receive())
-            elif time.monotonic() - last_send > LOCKSTEP_RESEND_S:
-                self._mark_frame()  # lost or not yet heard: say it again
+                continue
+            now = time.monotonic()
+            if timeout_s is not None and now - waiting_since > timeout_s:
+                self.free_running = True
+                self.node.status_text(4, "Lockstep: mission computer silent, the world goes on")
+                return
+            if now - last_send >= resend_s:
+                self.api.resend_last()
                 self.node.send_all(lambda mav: self.node.build_message("HEARTBEAT", mav))
-                last_send = time.monotonic()
+                last_send = now
 
     def _mark_frame(self) -> None:
         """Close the frame: its telemetry and the SYSTEM_TIME mark, in one datagram per link."""
@@ -255,18 +286,38 @@ class SimRunner:
         previous_frame_ms = -1
         while not self.stop:
             self.frame()
-            if self.args.lockstep:
+            if self.args.lockstep and not self.free_running:
                 self._mark_frame()
                 self.wait_for_mission(previous_frame_ms)
-                previous_frame_ms = self.vehicle.time_us() // 1000
+                start_wall, start_sim = time.monotonic(), self.vehicle.time_s()
+            elif self.args.lockstep:
+                self._mark_frame()
+                self._apply_api()
+                self.free_running = self._ack_ms < previous_frame_ms
+                self._keep_real_time(start_wall, start_sim, 1.0)
             else:
-                ahead = (self.vehicle.time_s() - start_sim) / self.args.speed - (time.monotonic() - start_wall)
-                if ahead > 0:
-                    time.sleep(ahead)
+                self._keep_real_time(start_wall, start_sim, self.args.speed)
+            previous_frame_ms = self.vehicle.time_us() // 1000
+
+    def _apply_api(self) -> None:
+        self._api_queue.extend(self.api.receive())
+        while self._api_queue:
+            self.node.dispatch(self.api_state, self._api_queue.popleft())
+
+    def _keep_real_time(self, start_wall: float, start_sim: float, speed: float) -> None:
+        ahead = (self.vehicle.time_s() - start_sim) / speed - (time.monotonic() - start_wall)
+        if ahead > 0:
+            time.sleep(ahead)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    try:
+        check_free([Port("udp", link.local_port, f"vehicle {link.name} link") for link in args.links]
+                   + [Port("tcp", args.zenoh_port, "simulator zenoh")], args.instance)
+    except PortInUse as exc:
+        print(f"dotpaint sim: error: {exc}", file=sys.stderr)
+        return 2
     with zenoh.open(bus.loopback_config(listen_port=args.zenoh_port)) as session:
         runner = SimRunner(args, session)
         stop_on_signals(runner)

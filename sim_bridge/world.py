@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 from autopilot.hal import AirframeParams
-from dotpaint.wall import WallGeometry
+from dotpaint.wall import HEIGHT_M as WALL_HEIGHT, WallGeometry
 
 # AR.Drone 2.0 (indoor hull) class airframe.
 DRONE_MASS_KG = 0.45
@@ -27,7 +27,6 @@ PAD_RADIUS_M = 0.02
 # A paint sponge is soft: a ~30 ms contact gives a ~0.5-1 g spike at 0.3 m/s.
 PAD_SOLREF_TIMECONST_S = 0.03
 WALL_THICKNESS_M = 0.2
-WALL_HEIGHT_M = 3.5
 PHYSICS_DT_S = 0.002
 
 AIRFRAME = AirframeParams(
@@ -76,9 +75,9 @@ def _wall_mjcf(wall: WallGeometry) -> str:
     for name, seg, start in zip(wall_geom_names(wall), wall.segments, vertices):
         centre = start + seg.width_m / 2.0 * seg.direction + WALL_THICKNESS_M / 2.0 * seg.normal
         half = -math.radians(seg.angle_deg) / 2.0  # the box's x axis along the segment: R(-angle)
-        geoms.append(f'    <geom name="{name}" type="box" pos="{centre[0]:.6f} {centre[1]:.6f} {WALL_HEIGHT_M / 2}" '
+        geoms.append(f'    <geom name="{name}" type="box" pos="{centre[0]:.6f} {centre[1]:.6f} {WALL_HEIGHT / 2}" '
                      f'quat="{math.cos(half):.9f} 0 0 {math.sin(half):.9f}" '
-                     f'size="{seg.width_m / 2} {WALL_THICKNESS_M / 2} {WALL_HEIGHT_M / 2}" rgba="0.9 0.9 0.85 1"/>\n')
+                     f'size="{seg.width_m / 2} {WALL_THICKNESS_M / 2} {WALL_HEIGHT / 2}" rgba="0.9 0.9 0.85 1"/>\n')
     return "".join(geoms)
 
 

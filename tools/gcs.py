@@ -11,6 +11,7 @@ import argparse
 import os
 import sys
 import time
+from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -18,9 +19,10 @@ from pymavlink import mavutil, mavwp  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from dotpaint import mission_items  # noqa: E402
+from dotpaint.checks import InputError, check_drawing  # noqa: E402
 from dotpaint.drawing import DrawingError, default_drawing_path, load_drawing  # noqa: E402
-from dotpaint.px4 import (AUTOPILOT_SYSID, GCS_COMPID, GCS_REMOTE_PORT, GCS_SYSID,  # noqa: E402
-                          MISSION_COMPUTER_COMPID)
+from dotpaint.mavlink_udp import enable_signing, read_key_file  # noqa: E402
+from dotpaint.px4 import AUTOPILOT_SYSID, GCS_COMPID, GCS_SYSID, MISSION_COMPUTER_COMPID, LinkPorts  # noqa: E402
 
 ITEM_TIMEOUT_S = 1.5  # wait for the next request before re-sending
 MAX_RETRIES = 5
@@ -30,8 +32,10 @@ class GcsError(RuntimeError):
     pass
 
 
-def connect(url: str, timeout_s: float = 30.0):
+def connect(url: str, timeout_s: float = 30.0, signing_key: bytes | None = None):
     conn = mavutil.mavlink_connection(url, source_system=GCS_SYSID, source_component=GCS_COMPID, dialect="common")
+    if signing_key is not None:
+        enable_signing(conn.mav, signing_key)
     hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=timeout_s)
     if hb is None:
         raise GcsError(f"no vehicle heartbeat on {url} within {timeout_s:.0f} s")
@@ -68,6 +72,8 @@ def upload_drawing(conn, dots, target_component: int = MISSION_COMPUTER_COMPID) 
 
 
 def start_mission(conn, target_component: int = MISSION_COMPUTER_COMPID, timeout_s: float = 5.0) -> None:
+    """MAV_CMD_MISSION_START until acknowledged; a lost ACK is retried (the mission computer accepts
+    a repeated start of the mission it is already flying)."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         conn.mav.command_long_send(AUTOPILOT_SYSID, target_component, mavlink.MAV_CMD_MISSION_START, 0,
@@ -95,18 +101,26 @@ def follow(conn, count: int) -> None:
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="dotpaint gcs", description=__doc__)
-    p.add_argument("--url", default=f"udpin:127.0.0.1:{GCS_REMOTE_PORT}", help="pymavlink URL of the vehicle's GCS link")
+    p.add_argument("--instance", type=int, default=0, help="vehicle instance N: listen on 14550 + N")
+    p.add_argument("--url", help="pymavlink URL of the vehicle's GCS link (default udpin:127.0.0.1:14550 + N)")
+    p.add_argument("--signing-key", type=Path, help="MAVLink 2 signing key file of the vehicle's links")
     p.add_argument("--drawing", default=str(default_drawing_path()), help="drawing CSV (x_m,z_m)")
     p.add_argument("--no-start", action="store_true", help="upload only")
     p.add_argument("--follow", action="store_true", help="print progress until every dot is painted")
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    try:
+        args.url = args.url or f"udpin:127.0.0.1:{LinkPorts.for_instance(args.instance).gcs_remote}"
+    except ValueError as exc:
+        p.error(str(exc))
+    return args
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     try:
         dots = load_drawing(args.drawing)
-        conn = connect(args.url)
+        check_drawing(args.drawing, dots, None, "viewer")  # the wall is the vehicle's: its count and spacing here
+        conn = connect(args.url, signing_key=read_key_file(args.signing_key) if args.signing_key else None)
         upload_drawing(conn, dots)
         print(f"uploaded {len(dots)} dots from {args.drawing}", flush=True)
         if not args.no_start:
@@ -114,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
             print("mission started", flush=True)
         if args.follow:
             follow(conn, len(dots))
-    except (DrawingError, GcsError) as exc:
+    except (DrawingError, InputError, GcsError, OSError) as exc:
         print(f"dotpaint gcs: error: {exc}", file=sys.stderr)
         return 2
     return 0

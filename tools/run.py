@@ -1,16 +1,31 @@
 """``dotpaint run``: one whole mission as separate processes on 127.0.0.1.
 
-Starts the simulator (with the autopilot), the mission computer and the
-ground-station upload, follows progress on zenoh, stops everything, and
-writes dots.csv, report.json and drawing.png into ``--out``.  Exit status 0
-only when every planned dot was painted exactly once.
+Checks every input first (nothing starts, no folder is left, exit 2), then
+starts the simulator (with the autopilot), the mission computer and the
+ground-station upload, follows progress on zenoh, restarts a mission
+computer that dies (it resumes from its journal), stops everything, and
+writes dots.csv, report.json and drawing.png into ``--out``.
+
+Exit status: 0 every planned dot painted exactly once and the mission
+complete; 1 the mission ended otherwise (failed, a dot missed or painted
+twice); 2 bad input or a port in use; 3 the ground station failed; 4 the
+results could not be collected; 5 the simulator died; 6 the mission
+computer died more than ``--max-restarts`` times; 7 ``--timeout``.
+
+The MAVLink links are signed with a fresh key per run (``signing.key`` in
+the result folder, mode 0600); ``--no-signing`` turns that off.  Faults for
+testing: ``--api-loss``/``--api-dup`` put a lossy relay on the API link,
+``--fault KIND@PHASE`` kills or freezes a process at a mission phase,
+``--hostile N`` sends N hostile frames at every MAVLink port.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import math
+import os
 import signal
+import socket
 import subprocess
 from dataclasses import asdict
 import sys
@@ -21,13 +36,19 @@ from pathlib import Path
 import zenoh
 
 from dotpaint import bus
+from dotpaint.checks import InputError, check_drawing, check_option, check_output_folder
 from dotpaint.drawing import DrawingError, default_drawing_path, load_drawing
+from dotpaint.mavlink_udp import PortInUse
+from dotpaint.ports import check_free, instance_ports
 from dotpaint.px4 import LinkPorts
 from dotpaint.scenario import BUILTIN, ScenarioError, load_scenario
 from dotpaint.wall import PROJECTIONS
 from tools import results
+from tools.faults import Flood, LossyRelay, PhaseFault
 
 STOP_GRACE_S = 5.0
+SIM_DEATH_NOTICE_S = 5.0  # how long the mission computer gets to notice a dead simulator by itself
+EXIT_MISSION, EXIT_INPUT, EXIT_GCS, EXIT_RESULTS, EXIT_SIM_DIED, EXIT_MISSION_DIED, EXIT_TIMEOUT = 1, 2, 3, 4, 5, 6, 7
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -52,15 +73,25 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="pack capacity, mAh (default: the scenario's, 1000: ~8 min sorties as the paper's)")
     p.add_argument("--swap-time", type=float, help="battery swap time on the pad, simulated s (default: the scenario's)")
     p.add_argument("--max-restarts", type=int, default=3, help="restart a dead mission computer this often")
+    p.add_argument("--no-signing", action="store_true", help="unsigned MAVLink links (default: a fresh key per run)")
+    p.add_argument("--api-loss", type=float, default=0.0, help="fault: drop this fraction of API-link datagrams")
+    p.add_argument("--api-dup", type=float, default=0.0, help="fault: duplicate this fraction of API-link datagrams")
+    p.add_argument("--fault", action="append", default=[], metavar="KIND@PHASE[:S]",
+                   help="fault: kill-mission@PHASE, kill-sim@PHASE or stop-mission@PHASE:SECONDS (SIGSTOP; the "
+                        "world goes on meanwhile) the first time the mission status shows PHASE")
+    p.add_argument("--hostile", type=int, default=0, metavar="N",
+                   help="fault: send N hostile MAVLink frames at every MAVLink port during the mission")
     p.add_argument("--quiet", action="store_true")
     return p.parse_args(argv)
 
 
 class Progress:
-    """Follows the mission status on zenoh."""
+    """Follows the mission status on zenoh (and fires the phase faults)."""
 
-    def __init__(self, quiet: bool):
+    def __init__(self, quiet: bool, faults: list[PhaseFault], procs: dict[str, subprocess.Popen]):
         self.quiet = quiet
+        self.faults = faults
+        self.procs = procs
         self.status: bus.MissionStatus | None = None
         self.estimates: list[bus.WallEstimate] = []  # the estimate's history (paper Figures 8, 9)
         self.done = threading.Event()
@@ -72,6 +103,9 @@ class Progress:
     def on_status(self, sample: zenoh.Sample) -> None:
         status = bus.decode(bus.MissionStatus, sample.payload.to_string())
         self.status = status
+        for fault in self.faults:
+            if fault.maybe_fire(status.phase, status.time_s, self.procs):
+                print(f"\ndotpaint run: fault {fault.kind}@{fault.phase} at {status.time_s:.2f} s sim", file=sys.stderr)
         final = status.phase in ("complete", "failed")
         if not self.quiet and (status.dots_painted != self._last_print or final):
             if not (sys.stdout.isatty() or final or status.dots_painted % 10 == 0):
@@ -103,78 +137,153 @@ def stop_all(procs: list[subprocess.Popen]) -> None:
             p.wait()
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # run the finally below: no orphan processes
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def write_key(path: Path) -> None:
+    """A fresh 32-byte signing key, readable by this user only."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "wb") as f:
+        f.write(os.urandom(32))
+
+
+def check_inputs(args: argparse.Namespace):
+    """Everything the run needs, refused before anything starts; returns (scenario, wall, faults)."""
+    for option in ("gamma", "delta_x", "delta_y", "battery_capacity", "swap_time", "seed", "instance"):
+        check_option("--" + option.replace("_", "-"), getattr(args, option))
+    for option in ("api_loss", "api_dup"):
+        if not 0.0 <= getattr(args, option) < 1.0:
+            raise InputError(f"--{option.replace('_', '-')} {getattr(args, option)}: must be within 0..1")
+    if args.hostile < 0 or args.max_restarts < 0 or not args.timeout > 0:
+        raise InputError("--hostile and --max-restarts must be >= 0, --timeout > 0")
     try:
-        load_drawing(args.drawing)  # fail before starting anything
-        world = load_scenario(args.scenario)
-    except (DrawingError, ScenarioError) as exc:
-        print(f"dotpaint run: error: {exc}", file=sys.stderr)
-        return 2
+        faults = [PhaseFault.parse(spec) for spec in args.fault]
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    dots = load_drawing(args.drawing)
+    world = load_scenario(args.scenario)
     if not world.get("world", "walls"):
-        print(f"dotpaint run: error: scenario {args.scenario} has no wall to paint", file=sys.stderr)
-        return 2
-    wall = world.wall()
+        raise InputError(f"scenario {args.scenario} has no wall to paint")
     for attr, section, key in (("gamma", "placement", "gamma_deg"), ("delta_x", "placement", "delta_x_m"),
                                ("delta_y", "placement", "delta_y_m"), ("projection", "wall", "projection")):
         if getattr(args, attr) is None:
             setattr(args, attr, world.get(section, key))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    for option, section, key in (("--gamma", "placement", "gamma_deg"), ("--delta-x", "placement", "delta_x_m"),
+                                 ("--delta-y", "placement", "delta_y_m"), ("--battery-capacity", "battery", "capacity_mah")):
+        try:
+            check_option(option, world.get(section, key))
+        except InputError as exc:
+            raise InputError(f"{world.source}: [{section}] {key}: {str(exc).split(': ', 1)[1]}") from None
+    wall = world.wall()
+    check_drawing(args.drawing, dots, wall, args.projection)
+    check_free(list(instance_ports(args.instance).values()), args.instance)
+    return world, wall, faults
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # run the finally below: no orphan processes
+    try:
+        world, wall, faults = check_inputs(args)
+        out = Path(args.out)
+        check_output_folder(out)
+    except (DrawingError, ScenarioError, InputError, PortInUse) as exc:
+        print(f"dotpaint run: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
     ports = LinkPorts.for_instance(args.instance)
     mission_zport, sim_zport = bus.zenoh_ports(args.instance)
     vehicle = f"v{args.instance}"
     journal = out / "journal.jsonl"
     journal.unlink(missing_ok=True)  # a new run; a restarted mission computer resumes from it
+    signing: list[str] = []
+    sim_signing: list[str] = []
+    if not args.no_signing:
+        write_key(out / "signing.key")
+        signing = ["--signing-key", str(out / "signing.key")]
+        sim_signing = [*signing, "--signed-links", "gcs,api"]
+    relay = None
+    mission_port = ports.api_remote
+    if args.api_loss > 0 or args.api_dup > 0:
+        mission_port = free_udp_port()
+        relay = LossyRelay(ports.api_remote, mission_port, args.api_loss, args.api_dup, args.seed)
+        relay.start()
     mission_cmd = ["mission", "--lockstep", "--estimator", args.estimator, "--localization", args.localization,
                    "--wall-model", world.get("wall", "model"), "--projection", args.projection,
-                   "--url", f"udpin:127.0.0.1:{ports.api_remote}",
-                   "--zenoh-port", str(mission_zport), "--vehicle", vehicle, "--journal", str(journal)]
-    procs = [
-        spawn(["sim_bridge", "--lockstep", "--scenario", args.scenario, "--gamma", str(args.gamma),
-               "--delta-x", str(args.delta_x), "--delta-y", str(args.delta_y), "--seed", str(args.seed),
-               "--instance", str(args.instance), "--zenoh-port", str(sim_zport), "--vehicle", vehicle,
-               "--state-dir", str(out / "vehicle"), "--tlog", str(out / "flight.tlog"),
-               "--localization", args.localization,
-               *(["--battery-capacity", str(args.battery_capacity)] if args.battery_capacity else []),
-               *(["--swap-time", str(args.swap_time)] if args.swap_time is not None else [])],
-              out / "sim.log"),
-        spawn(mission_cmd, out / "mission.log"),
-    ]
+                   "--url", f"udpin:127.0.0.1:{mission_port}", "--instance", str(args.instance),
+                   "--journal", str(journal), *signing]
+    freeze = any(f.kind == "stop-mission" for f in faults)
+    procs = {
+        "sim": spawn(["sim_bridge", "--lockstep", "--scenario", args.scenario, "--gamma", str(args.gamma),
+                      "--delta-x", str(args.delta_x), "--delta-y", str(args.delta_y), "--seed", str(args.seed),
+                      "--instance", str(args.instance), "--state-dir", str(out / "vehicle"),
+                      "--tlog", str(out / "flight.tlog"), "--localization", args.localization, *sim_signing,
+                      *(["--lockstep-timeout", "0.5"] if freeze else []),
+                      *(["--battery-capacity", str(args.battery_capacity)] if args.battery_capacity else []),
+                      *(["--swap-time", str(args.swap_time)] if args.swap_time is not None else [])],
+                     out / "sim.log"),
+        "mission": spawn(mission_cmd, out / "mission.log"),
+    }
     restarts = 0
-    progress = Progress(args.quiet)
+    progress = Progress(args.quiet, faults, procs)
     session = zenoh.open(bus.loopback_config(connect_ports=[mission_zport, sim_zport]))
+    flood = None
+    outcome = None  # (exit code, message) of a run that did not end by itself
     try:
         session.declare_subscriber(bus.status_key(vehicle), progress.on_status)
         session.declare_subscriber(bus.estimate_key(vehicle), progress.on_estimate)
-        gcs = spawn(["tools.gcs", "--url", f"udpin:127.0.0.1:{ports.gcs_remote}", "--drawing", args.drawing],
-                    out / "gcs.log")
-        procs.append(gcs)
-        if gcs.wait(timeout=120) != 0:
-            print(f"dotpaint run: ground station failed, see {out / 'gcs.log'}", file=sys.stderr)
-            return 3
+        procs["gcs"] = spawn(["tools.gcs", "--instance", str(args.instance), "--drawing", args.drawing, *signing],
+                             out / "gcs.log")
+        if args.hostile:
+            flood = Flood([ports.gcs_local, ports.api_local, mission_port, ports.gcs_remote], args.hostile,
+                          duration_s=20.0, seed=args.seed)
+            flood.start()
         wall_start = time.monotonic()
-        while not progress.done.wait(0.5):
-            if procs[1].poll() is not None and restarts < args.max_restarts:
-                restarts += 1  # the journal makes this safe: no dot lost or painted twice
-                print(f"\ndotpaint run: mission computer exited ({procs[1].returncode}), restart {restarts}",
-                      file=sys.stderr)
-                procs[1] = spawn(mission_cmd, out / f"mission.restart{restarts}.log")
-                continue
-            dead = [p for p in procs[:2] if p.poll() is not None]
-            if dead or time.monotonic() - wall_start > args.timeout:
-                print(f"\ndotpaint run: {'a process died' if dead else 'timeout'}, see logs in {out}", file=sys.stderr)
+        started_wall = None  # when the ground station had started the mission: the RTF's clock
+        while not progress.done.wait(0.25):
+            if started_wall is None and procs["gcs"].poll() == 0:
+                started_wall = time.monotonic()
+            if procs["sim"].poll() is not None:
+                outcome = (EXIT_SIM_DIED, f"the simulator died (exit {procs['sim'].returncode})"
+                           + mission_noticed(procs["mission"]))
                 break
-        wall_time_s = time.monotonic() - wall_start
-        snapshot = [bus.from_dict(bus.MissionSnapshot, r) for r in bus.query_json(session, bus.mission_state_key(vehicle))]
-        paint = bus.query_json(session, bus.paint_all_key(vehicle))
+            if procs["gcs"].poll() not in (None, 0):
+                outcome = (EXIT_GCS, f"the ground station failed (exit {procs['gcs'].returncode}), see {out / 'gcs.log'}")
+                break
+            if procs["mission"].poll() is not None:
+                if restarts >= args.max_restarts:
+                    outcome = (EXIT_MISSION_DIED, f"the mission computer died {restarts + 1} times "
+                                                  f"(last exit {procs['mission'].returncode})")
+                    break
+                restarts += 1  # the journal makes this safe: no dot lost or painted twice
+                print(f"\ndotpaint run: mission computer exited ({procs['mission'].returncode}), restart {restarts}",
+                      file=sys.stderr)
+                procs["mission"] = spawn(mission_cmd, out / f"mission.restart{restarts}.log")
+                continue
+            if time.monotonic() - wall_start > args.timeout:
+                outcome = (EXIT_TIMEOUT, f"timeout after {args.timeout:.0f} s wall clock")
+                break
+        wall_time_s = time.monotonic() - (started_wall or wall_start)
+        snapshot, paint = [], []
+        if outcome is None or outcome[0] not in (EXIT_SIM_DIED, EXIT_MISSION_DIED):
+            snapshot = [bus.from_dict(bus.MissionSnapshot, r) for r in bus.query_json(session, bus.mission_state_key(vehicle))]
+            paint = bus.query_json(session, bus.paint_all_key(vehicle))
     finally:
-        stop_all(procs)
+        if flood is not None:
+            flood.stop()
+        stop_all(list(procs.values()))
+        if relay is not None:
+            relay.stop()
         session.close()
+    if outcome is not None:
+        print(f"\ndotpaint run: {outcome[1]}; logs in {out}", file=sys.stderr)
+        if not snapshot or not paint:
+            return outcome[0]
     if not snapshot or not paint:
         print("dotpaint run: could not collect mission state or paint marks", file=sys.stderr)
-        return 4
+        return EXIT_RESULTS
     state = snapshot[0]
     marks = [bus.from_dict(bus.PaintMark, m) for m in paint[0]]
     score = results.match_marks(state.dots, marks,
@@ -186,7 +295,11 @@ def main(argv: list[str] | None = None) -> int:
         "real_time_factor": sim_time_s / wall_time_s if wall_time_s > 0 else math.nan,
         "scenario": args.scenario, "gamma_deg": args.gamma, "seed": args.seed, "estimator": args.estimator,
         "localization": args.localization, "phase": state.status.phase, "message": state.status.message,
-        "sorties": state.status.sortie, "mission_restarts": restarts,
+        "sorties": state.status.sortie, "mission_restarts": restarts, "signed": not args.no_signing,
+        "faults": {"api_loss": args.api_loss, "api_dup": args.api_dup, "fault": args.fault, "hostile": args.hostile,
+                   "relay": None if relay is None else {"passed": relay.passed, "dropped": relay.dropped,
+                                                        "duplicated": relay.duplicated},
+                   "hostile_sent": 0 if flood is None else flood.sent},
         "localizer_in_wall_plane_rmse_cm": results.localizer_in_wall_plane_rmse_cm(score, wall, math.radians(args.gamma)),
         "projection": args.projection, "wall_angles_deg": [seg.angle_deg for seg in wall.segments],
         "wall_model": None if state.wall_model is None else results.score_wall_model(
@@ -206,7 +319,23 @@ def main(argv: list[str] | None = None) -> int:
     if not args.quiet:
         print(json.dumps({k: report[k] for k in ("rmse_cm", "dots_planned", "dots_painted", "stray_marks", "sorties",
                                                   "sim_time_s", "wall_time_s", "real_time_factor")}))
-    return 0 if score.exactly_once and state.status.phase == "complete" else 1
+    if outcome is not None:
+        return outcome[0]
+    if not (score.exactly_once and state.status.phase == "complete"):
+        print(f"dotpaint run: mission {state.status.phase}: {state.status.message or 'see report.json'}; "
+              f"{report['dots_painted']}/{report['dots_planned']} dots, {report['stray_marks']} stray marks",
+              file=sys.stderr)
+        return EXIT_MISSION
+    return 0
+
+
+def mission_noticed(mission: subprocess.Popen) -> str:
+    """Give the mission computer the time to notice the dead link by itself, and say what it did."""
+    try:
+        code = mission.wait(SIM_DEATH_NOTICE_S)
+    except subprocess.TimeoutExpired:
+        return "; the mission computer did not notice"
+    return f"; the mission computer noticed the lost link and exited {code}"
 
 
 if __name__ == "__main__":

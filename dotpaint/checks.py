@@ -1,0 +1,88 @@
+"""Every check made on user input before anything starts, in one place.
+
+A refusal is an :class:`InputError` whose text names the file and line, or the
+option, and what is wrong; the commands print it on one line and exit 2.
+"""
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from dotpaint.drawing import Dot
+from dotpaint.mission_items import MAX_ITEMS
+from dotpaint.wall import HEIGHT_M, MAX_ANGLE_DEG, WallGeometry
+
+PAD_DIAMETER_M = 0.04  # the paint pad's mark (sim_bridge.world.PAD_RADIUS_M x 2): closer dots overlap
+EDGE_MARGIN_M = 0.5  # room at each end of the wall for a registration dot (0.25 m out) and the drone's half span
+MIN_DOT_HEIGHT_M = 0.3  # lower, the rotors reach the floor's ground effect and the landing detector
+MAX_DOT_HEIGHT_M = HEIGHT_M - 0.3  # the pad stays on the wall, not over its top edge
+
+# Option ranges: (low, high), inclusive.  Placement: what the paper tests and more (gamma within
+# the +-30 deg a wall segment may have; the drone starts 0.5-3 m from O_w).
+RANGES = {
+    "--gamma": (-MAX_ANGLE_DEG, MAX_ANGLE_DEG),
+    "--delta-x": (-2.0, 2.0),
+    "--delta-y": (-3.0, -0.5),
+    "--battery-capacity": (50.0, 20000.0),
+    "--swap-time": (-1.0, 3600.0),
+    "--seed": (0, 2**32 - 1),
+    "--instance": (0, 3999),
+}
+
+
+class InputError(ValueError):
+    pass
+
+
+def check_option(name: str, value: float | int | None) -> None:
+    """``value`` within RANGES[name]; None means "the scenario's value" and is checked there."""
+    if value is None:
+        return
+    low, high = RANGES[name]
+    if not (math.isfinite(value) and low <= value <= high):
+        raise InputError(f"{name} {value}: must be within {low:g}..{high:g}")
+
+
+def check_drawing(path: str | Path, dots: list[Dot], wall: WallGeometry | None, projection: str) -> None:
+    """A drawing the drone can paint on this wall: every dot on it, reachable, apart from the others."""
+    if len(dots) > MAX_ITEMS:
+        raise InputError(f"{path}: {len(dots)} dots, more than the {MAX_ITEMS} a mission upload carries here")
+    for dot in dots:
+        if not MIN_DOT_HEIGHT_M <= dot.z_m <= MAX_DOT_HEIGHT_M:
+            raise InputError(f"{path}:{dot.line}: field z_m: {dot.z_m:g} is out of reach "
+                             f"({MIN_DOT_HEIGHT_M:g}..{MAX_DOT_HEIGHT_M:g} m)")
+    if wall is not None:
+        low, high = wall.drawing_x_range_m(projection)
+        for dot in dots:
+            if not low + EDGE_MARGIN_M <= dot.x_m <= high - EDGE_MARGIN_M:
+                raise InputError(f"{path}:{dot.line}: field x_m: {dot.x_m:g} is off the wall "
+                                 f"({low + EDGE_MARGIN_M:g}..{high - EDGE_MARGIN_M:g} m leaves room at its ends)")
+    xz = np.array([[d.x_m, d.z_m] for d in dots])
+    order = np.argsort(xz[:, 0])
+    for a_pos, a in enumerate(order):  # neighbours in x first: O(n log n + n k)
+        for b in order[a_pos + 1:]:
+            if xz[b, 0] - xz[a, 0] >= PAD_DIAMETER_M:
+                break
+            if np.hypot(*(xz[b] - xz[a])) < PAD_DIAMETER_M:
+                first, second = sorted((dots[a].line, dots[b].line))
+                raise InputError(f"{path}:{second}: dot {dots[b].x_m:g},{dots[b].z_m:g} overlaps the dot of line "
+                                 f"{first} (closer than the {PAD_DIAMETER_M * 100:g} cm paint pad)")
+
+
+def check_output_folder(out: Path) -> bool:
+    """``out`` can be written; returns whether it already existed (so that a refusal removes only
+    what it made)."""
+    existed = out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".write-test-"):
+            pass
+    except OSError as exc:
+        if not existed and out.exists():
+            os.rmdir(out)
+        raise InputError(f"--out {out}: cannot write there ({exc.strerror})") from None
+    return existed
