@@ -172,6 +172,8 @@ def loopback_config(listen_port: int | None = None, connect_ports: list[int] | N
     connect = [f"tcp/127.0.0.1:{p}" for p in connect_ports or []]
     config.insert_json5("listen/endpoints", json.dumps(listen))
     config.insert_json5("connect/endpoints", json.dumps(connect))
+    # A peer that restarts (a mission computer resumed from its journal) is found again within 0.2 s.
+    config.insert_json5("connect/retry", "{period_init_ms: 50, period_max_ms: 200, period_increase_factor: 1.5}")
     return config
 
 

@@ -27,7 +27,7 @@ RANGES = {
     "--gamma": (-MAX_ANGLE_DEG, MAX_ANGLE_DEG),
     "--delta-x": (-2.0, 2.0),
     "--delta-y": (-3.0, -0.5),
-    "--battery-capacity": (50.0, 20000.0),
+    "--battery-capacity": (20.0, 20000.0),
     "--swap-time": (-1.0, 3600.0),
     "--seed": (0, 2**32 - 1),
     "--instance": (0, 3999),

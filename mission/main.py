@@ -76,6 +76,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="go home for a fresh battery below this state of charge (0..1), between dots")
     p.add_argument("--zenoh-port", type=int, help="zenoh listen port on 127.0.0.1 (default 7447 + 10 N)")
     p.add_argument("--vehicle", help="zenoh namespace (default vN)")
+    p.add_argument("--wait-listener", type=float, default=0.0, metavar="S",
+                   help="before starting, wait up to S s (wall clock) for a subscriber of the mission status")
     p.add_argument("--exit-when-done", action="store_true", help="exit once the mission completed or failed")
     args = p.parse_args(argv)
     if args.standoff <= 0 or args.approach_speed <= 0:
@@ -246,7 +248,7 @@ class MissionComputer:
                 if frame_s is not None and self.args.lockstep:
                     self._frame(frame_s)
             self.receiver.poll()
-            if self._link_lost():
+            if not ready and self._link_lost():  # only when nothing waits: a thawed process has a backlog
                 return 3
             if not self.mission.running:
                 self._idle_heartbeat()  # no frame answered: simulated time stands still
@@ -305,6 +307,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"dotpaint mission: error: {exc}", file=sys.stderr)
             return 2
         stop_on_signals(computer)
+        if args.wait_listener > 0:
+            computer.publisher.wait_for_listener(args.wait_listener)
         try:
             return computer.run()
         finally:

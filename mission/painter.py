@@ -200,8 +200,7 @@ class PaintMission:
                 self._take_over(now_s)
         elif v.armed:
             if remaining and v.battery_fraction >= self.config.return_battery_fraction:
-                self._enter(Phase.TAKEOFF, now_s)
-                self.actions.takeoff(now_s)
+                self._take_off(now_s)
             else:
                 self._go_home(now_s, Phase.SORTIE_END if remaining else Phase.RETURN)
         elif not remaining:
@@ -218,15 +217,19 @@ class PaintMission:
     def _tick_arm(self, now_s: float) -> None:
         outcome = self.actions.outcome("arming")
         if outcome == Outcome.DONE:
-            if self.odometry_resets and self.sortie > 0:
-                self.estimator.new_frame()  # the tracker re-initialises at arming: a new R_rho
-            self.sortie += 1
-            if self.journal is not None:
-                self.journal.write_sortie(self.sortie)
-            self._enter(Phase.TAKEOFF, now_s)
-            self.actions.takeoff(now_s)
+            self._take_off(now_s)
         elif outcome is not None and outcome != Outcome.PENDING:
             self.fail(now_s, self.actions.current.describe())
+
+    def _take_off(self, now_s: float) -> None:
+        """A new sortie from the pad: journaled before the command, in a new odometry frame."""
+        if self.odometry_resets and self.sortie > 0:
+            self.estimator.new_frame()  # the tracker re-initialised at this arming: a new R_rho
+        self.sortie += 1
+        if self.journal is not None:
+            self.journal.write_sortie(self.sortie)
+        self._enter(Phase.TAKEOFF, now_s)
+        self.actions.takeoff(now_s)
 
     def _tick_takeoff(self, now_s: float) -> None:
         outcome = self.actions.outcome("takeoff")

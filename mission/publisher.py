@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import time
 from dataclasses import asdict
 
 import zenoh
@@ -18,6 +19,16 @@ class StatePublisher:
         self.wall_model: bus.WallModel | None = None
         self.status = bus.MissionStatus("waiting_drawing", 0, 0, None, 0.0)
         self._queryable = session.declare_queryable(bus.mission_state_key(vehicle), self._on_query)
+        self._status_publisher = session.declare_publisher(bus.status_key(vehicle))
+
+    def wait_for_listener(self, timeout_s: float) -> bool:
+        """Until someone subscribes to the status (``dotpaint run`` must see every phase), at most ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        while not self._status_publisher.matching_status.matching:
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.01)
+        return True
 
     def dot(self, state: bus.DotState) -> None:
         self.dots[state.index] = state
@@ -33,7 +44,7 @@ class StatePublisher:
 
     def mission_status(self, status: bus.MissionStatus) -> None:
         self.status = status
-        self.session.put(bus.status_key(self.vehicle), bus.encode(status))
+        self._status_publisher.put(bus.encode(status))
 
     def snapshot(self) -> bus.MissionSnapshot:
         return bus.MissionSnapshot(self.status, self.estimate, [self.dots[i] for i in sorted(self.dots)],

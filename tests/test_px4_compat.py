@@ -24,7 +24,7 @@ def vehicle(processes, request):
     return Client.gcs(instance), instance
 
 
-_instances = iter(range(40, 100))
+_instances = iter(range(100, 160))
 
 
 def test_identity_streams_and_requests(vehicle):

@@ -41,11 +41,11 @@ class LossyRelay(threading.Thread):
         self.loss, self.duplicate = loss, duplicate
         self.rng = np.random.default_rng([seed, 3])
         self.passed = self.dropped = self.duplicated = 0
-        self._stop = threading.Event()
+        self._halt = threading.Event()
 
     def run(self) -> None:
         socks = [self.vehicle_sock, self.mission_sock]
-        while not self._stop.is_set():
+        while not self._halt.is_set():
             ready, _, _ = select.select(socks, [], [], 0.1)
             for sock in ready:
                 try:
@@ -72,7 +72,7 @@ class LossyRelay(threading.Thread):
                 pass
 
     def stop(self) -> None:
-        self._stop.set()
+        self._halt.set()
         self.join(2.0)
         self.vehicle_sock.close()
         self.mission_sock.close()
@@ -166,14 +166,14 @@ class Flood(threading.Thread):
         self.ports, self.count, self.duration_s = ports, count, duration_s
         self.pool = list(hostile_datagrams(np.random.default_rng([seed, 4]), min(pool_size, count)))
         self.sent = 0
-        self._stop = threading.Event()
+        self._halt = threading.Event()
 
     def run(self) -> None:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
             start = time.monotonic()
             batch = 200
             for k in range(0, self.count, batch):
-                if self._stop.is_set():
+                if self._halt.is_set():
                     return
                 for i in range(k, min(k + batch, self.count)):
                     data = self.pool[i % len(self.pool)]
@@ -185,8 +185,8 @@ class Flood(threading.Thread):
                             pass
                 ahead = start + self.duration_s * (k + batch) / self.count - time.monotonic()
                 if ahead > 0:
-                    self._stop.wait(ahead)
+                    self._halt.wait(ahead)
 
     def stop(self) -> None:
-        self._stop.set()
+        self._halt.set()
         self.join(2.0)

@@ -26,6 +26,7 @@ from dotpaint.px4 import AUTOPILOT_SYSID, GCS_COMPID, GCS_SYSID, MISSION_COMPUTE
 
 ITEM_TIMEOUT_S = 1.5  # wait for the next request before re-sending
 MAX_RETRIES = 5
+UPLOAD_ATTEMPTS = 3  # a whole upload again after the receiver cancelled it (lost items, not a refusal)
 
 
 class GcsError(RuntimeError):
@@ -43,7 +44,22 @@ def connect(url: str, timeout_s: float = 30.0, signing_key: bytes | None = None)
 
 
 def upload_drawing(conn, dots, target_component: int = MISSION_COMPUTER_COMPID) -> None:
-    """Mission-protocol upload of ``dots``; raises GcsError on refusal or silence."""
+    """Mission-protocol upload of ``dots``; raises GcsError on refusal or silence.  An upload the
+    receiver cancelled (its re-requests went unanswered) is started again, UPLOAD_ATTEMPTS in all."""
+    for attempt in range(1, UPLOAD_ATTEMPTS + 1):
+        try:
+            return _upload_once(conn, dots, target_component)
+        except UploadCancelled:
+            if attempt == UPLOAD_ATTEMPTS:
+                raise GcsError(f"upload cancelled by the receiver {UPLOAD_ATTEMPTS} times (a lossy link?)") from None
+            print(f"upload cancelled by the receiver, starting again ({attempt + 1}/{UPLOAD_ATTEMPTS})", flush=True)
+
+
+class UploadCancelled(GcsError):
+    pass
+
+
+def _upload_once(conn, dots, target_component: int) -> None:
     loader = mavwp.MAVWPLoader(target_system=AUTOPILOT_SYSID, target_component=target_component)
     for seq, dot in enumerate(dots):
         loader.add(mission_items.encode_item(conn.mav, AUTOPILOT_SYSID, target_component, seq, dot))
@@ -62,6 +78,8 @@ def upload_drawing(conn, dots, target_component: int = MISSION_COMPUTER_COMPID) 
         if msg.get_srcComponent() != target_component:
             continue
         if msg.get_type() == "MISSION_ACK":
+            if msg.type == mavlink.MAV_MISSION_OPERATION_CANCELLED:
+                raise UploadCancelled("upload cancelled")
             if msg.type != mavlink.MAV_MISSION_ACCEPTED:
                 raise GcsError(f"upload refused: MISSION_ACK {mavlink.enums['MAV_MISSION_RESULT'][msg.type].name}")
             return

@@ -213,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
     mission_cmd = ["mission", "--lockstep", "--estimator", args.estimator, "--localization", args.localization,
                    "--wall-model", world.get("wall", "model"), "--projection", args.projection,
                    "--url", f"udpin:127.0.0.1:{mission_port}", "--instance", str(args.instance),
-                   "--journal", str(journal), *signing]
+                   "--journal", str(journal), "--wait-listener", "10", *signing]
     freeze = any(f.kind == "stop-mission" for f in faults)
     procs = {
         "sim": spawn(["sim_bridge", "--lockstep", "--scenario", args.scenario, "--gamma", str(args.gamma),
@@ -234,6 +234,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         session.declare_subscriber(bus.status_key(vehicle), progress.on_status)
         session.declare_subscriber(bus.estimate_key(vehicle), progress.on_estimate)
+        outcome = wait_for_zenoh(session, vehicle, procs)  # every status from the first on reaches us
+        if outcome is not None:
+            return outcome[0]
         procs["gcs"] = spawn(["tools.gcs", "--instance", str(args.instance), "--drawing", args.drawing, *signing],
                              out / "gcs.log")
         if args.hostile:
@@ -279,8 +282,8 @@ def main(argv: list[str] | None = None) -> int:
         session.close()
     if outcome is not None:
         print(f"\ndotpaint run: {outcome[1]}; logs in {out}", file=sys.stderr)
-        if not snapshot or not paint:
-            return outcome[0]
+        if not snapshot or not paint or not snapshot[0].dots:
+            return outcome[0]  # nothing to score
     if not snapshot or not paint:
         print("dotpaint run: could not collect mission state or paint marks", file=sys.stderr)
         return EXIT_RESULTS
@@ -327,6 +330,22 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return EXIT_MISSION
     return 0
+
+
+def wait_for_zenoh(session: zenoh.Session, vehicle: str, procs: dict[str, subprocess.Popen],
+                   timeout_s: float = 60.0) -> tuple[int, str] | None:
+    """Until both queryables answer (the subscriptions then hold too); an error if a process died."""
+    deadline = time.monotonic() + timeout_s
+    for key, name in ((bus.mission_state_key(vehicle), "mission"), (bus.paint_all_key(vehicle), "sim")):
+        while not bus.query_json(session, key, timeout_s=0.5):
+            if procs[name].poll() is not None or time.monotonic() > deadline:
+                code = EXIT_SIM_DIED if name == "sim" else EXIT_MISSION_DIED
+                what = "simulator" if name == "sim" else "mission computer"
+                print(f"dotpaint run: the {what} did not start (exit {procs[name].poll()}), see its log",
+                      file=sys.stderr)
+                return code, what
+            time.sleep(0.05)
+    return None
 
 
 def mission_noticed(mission: subprocess.Popen) -> str:
