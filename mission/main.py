@@ -117,7 +117,8 @@ class MissionComputer:
         estimator = make_estimator(args.estimator, initial, args.wall_model, args.projection, args.pad_reach,
                                    CONTACT_SIGMA_M[args.localization])
         self.mission = PaintMission(config, estimator, self.actions,
-                                    self.publisher, self.vehicle, self.journal, odometry_resets=self.localizer is not None)
+                                    self.publisher, self.vehicle, self.journal, odometry_resets=self.localizer is not None,
+                                    send_now=self._send_setpoint)
         self.receiver = DrawingReceiver(self.link.send, self.link.mav)
         if saved is not None:
             self.receiver.locked = True
@@ -240,7 +241,10 @@ class MissionComputer:
         next_tick = time.monotonic()
         while not self.stop and not (self.args.exit_when_done and self.mission.done):
             ready, _, _ = select.select([self.link.fileno()], [], [], 0.05)
-            for msg in self.link.receive() if ready else []:
+            messages = self.link.receive() if ready else []
+            if self._link_lost():  # right after draining the socket: a thawed process's backlog counts
+                return 3
+            for msg in messages:
                 was_running = self.mission.running
                 frame_s = self.handle(msg)
                 if self.args.lockstep and self.mission.running and not was_running and self._answered_ms >= 0:
@@ -248,8 +252,6 @@ class MissionComputer:
                 if frame_s is not None and self.args.lockstep:
                     self._frame(frame_s)
             self.receiver.poll()
-            if not ready and self._link_lost():  # only when nothing waits: a thawed process has a backlog
-                return 3
             if not self.mission.running:
                 self._idle_heartbeat()  # no frame answered: simulated time stands still
             elif not self.args.lockstep and time.monotonic() >= next_tick:

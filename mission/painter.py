@@ -13,6 +13,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -76,8 +77,11 @@ class PaintMission:
     first unpainted dot (a dot's painted state is journaled at its contact), so no dot is painted twice."""
 
     def __init__(self, config: PainterConfig, estimator: WallEstimator, actions: VehicleActions,
-                 publisher, vehicle: VehicleState, journal: Journal | None = None, odometry_resets: bool = False):
+                 publisher, vehicle: VehicleState, journal: Journal | None = None, odometry_resets: bool = False,
+                 send_now: Callable[[float, "Setpoint"], None] = lambda time_s, setpoint: None):
+        """``send_now``: sends a setpoint at once, outside the tick (the retreat after a contact)."""
         self.config = config
+        self.send_now = send_now
         self.journal = journal
         self.odometry_resets = odometry_resets  # on-board odometry: R_rho restarts at every arming
         self.sortie = 0
@@ -187,15 +191,15 @@ class PaintMission:
     def _take_charge(self, now_s: float) -> None:
         """Decide from the vehicle's observed state (a new mission, or a restart in any phase)."""
         v = self.vehicle
-        if not v.heartbeat_seen or v.landed_state == 0:
-            return  # armed? flying? not known yet
+        if not v.heartbeat_seen or v.landed_state == 0 or not v.battery_seen:
+            return  # armed? flying? charged? not known yet
         remaining = self._first_unpainted() < len(self.plan)
-        if v.armed and v.landed_state == LANDED_IN_AIR:
+        if v.armed and v.mode == Px4Mode.TAKEOFF:
+            self._enter(Phase.TAKEOFF, now_s)  # climbing (or about to): this sortie is journaled already
+            self.actions.takeoff(now_s)  # already so: done without a command
+        elif v.armed and v.landed_state == LANDED_IN_AIR:
             if v.mode in (Px4Mode.RTL, Px4Mode.LAND):
                 self._go_home(now_s, Phase.SORTIE_END if remaining else Phase.RETURN)
-            elif v.mode == Px4Mode.TAKEOFF:
-                self._enter(Phase.TAKEOFF, now_s)
-                self.actions.takeoff(now_s)  # already so: done without a command
             else:
                 self._take_over(now_s)
         elif v.armed:
@@ -222,12 +226,15 @@ class PaintMission:
             self.fail(now_s, self.actions.current.describe())
 
     def _take_off(self, now_s: float) -> None:
-        """A new sortie from the pad: journaled before the command, in a new odometry frame."""
-        if self.odometry_resets and self.sortie > 0:
-            self.estimator.new_frame()  # the tracker re-initialised at this arming: a new R_rho
-        self.sortie += 1
-        if self.journal is not None:
-            self.journal.write_sortie(self.sortie)
+        """A take-off from the pad: a new sortie (a new odometry frame), journaled before the
+        command; unless the current sortie has no contact yet (a restart between the journal line
+        and the take-off), which it then continues."""
+        if self.sortie == 0 or any(s.painted and s.sortie == self.sortie for s in self.states):
+            if self.odometry_resets and self.sortie > 0:
+                self.estimator.new_frame()  # the tracker re-initialised at this arming: a new R_rho
+            self.sortie += 1
+            if self.journal is not None:
+                self.journal.write_sortie(self.sortie)
         self._enter(Phase.TAKEOFF, now_s)
         self.actions.takeoff(now_s)
 
@@ -368,9 +375,13 @@ class PaintMission:
         if self.journal is not None:
             self.journal.write_dot(state)  # before this frame is answered
         # Back off along the line flown, keeping the yaw of the touch: turning with the pad on the
-        # wall swings it back in (a second mark).
+        # wall swings it back in (a second mark).  Commanded at once, before anything else is done
+        # with the contact: a mission computer that stalls now must not leave the vehicle pushing.
         self._hold_psi_rad = self.estimator.yaw_reference_rad(dot.ref_w)
         back = self.estimator.approach_direction_rho(dot.ref_w)
+        self._hold = contact - self.config.retreat_distance_m * back
+        self.phase = Phase.RETREAT
+        self.send_now(time_s, self._setpoint())
         estimate = self.estimator.add_contact(dot.ref_w, contact, state.contact_psi_rad)
         self._refresh_targets()
         self.publisher.dot(state)
@@ -378,7 +389,6 @@ class PaintMission:
         self._publish_wall_model(time_s)
         if dot.item_seq is not None:
             self.reached.append(dot.item_seq)
-        self._hold = contact - self.config.retreat_distance_m * back
         self._enter(Phase.RETREAT, time_s)
 
     def _refresh_targets(self) -> None:

@@ -25,6 +25,7 @@ class VehicleState:
     position_time_s: float = -1.0
     psi_rad: float = 0.0  # yaw in R_rho
     battery_fraction: float = 1.0
+    battery_seen: bool = False  # a BATTERY_STATUS arrived (until then the fraction is a guess)
     r_ned_from_frd: np.ndarray = field(default_factory=lambda: np.eye(3))  # the autopilot's attitude
     use_local_position: bool = True  # False: the mission's own localiser sets position and velocity
 
@@ -52,6 +53,7 @@ class VehicleState:
             self.landed_state = msg.landed_state
         elif kind == "BATTERY_STATUS" and msg.battery_remaining >= 0:
             self.battery_fraction = msg.battery_remaining / 100.0
+            self.battery_seen = True
         elif kind == "HIGHRES_IMU":
             self.time_s = max(self.time_s, msg.time_usec * 1e-6)
 

@@ -261,12 +261,7 @@ class SimRunner:
             if self._api_queue:
                 self.node.dispatch(self.api_state, self._api_queue.popleft())
                 continue
-            ready, _, _ = select.select(sockets, [], [], resend_s)
-            if ready:
-                self._dispatch_link("gcs")
-                self._api_queue.extend(self.api.receive())
-                continue
-            now = time.monotonic()
+            now = time.monotonic()  # on the clock, not on silence: a flood of strangers must not starve it
             if timeout_s is not None and now - waiting_since > timeout_s:
                 self.free_running = True
                 self.node.status_text(4, "Lockstep: mission computer silent, the world goes on")
@@ -275,6 +270,10 @@ class SimRunner:
                 self.api.resend_last()
                 self.node.send_all(lambda mav: self.node.build_message("HEARTBEAT", mav))
                 last_send = now
+            ready, _, _ = select.select(sockets, [], [], max(0.0, resend_s - (now - last_send)))
+            if ready:
+                self._dispatch_link("gcs")
+                self._api_queue.extend(self.api.receive())
 
     def _mark_frame(self) -> None:
         """Close the frame: its telemetry and the SYSTEM_TIME mark, in one datagram per link."""

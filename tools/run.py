@@ -47,6 +47,7 @@ from tools import results
 from tools.faults import Flood, LossyRelay, PhaseFault
 
 STOP_GRACE_S = 5.0
+HOSTILE_RATE_HZ = 20_000  # hostile frames per second and port (--hostile)
 SIM_DEATH_NOTICE_S = 5.0  # how long the mission computer gets to notice a dead simulator by itself
 EXIT_MISSION, EXIT_INPUT, EXIT_GCS, EXIT_RESULTS, EXIT_SIM_DIED, EXIT_MISSION_DIED, EXIT_TIMEOUT = 1, 2, 3, 4, 5, 6, 7
 
@@ -241,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
                              out / "gcs.log")
         if args.hostile:
             flood = Flood([ports.gcs_local, ports.api_local, mission_port, ports.gcs_remote], args.hostile,
-                          duration_s=20.0, seed=args.seed)
+                          duration_s=args.hostile / HOSTILE_RATE_HZ, seed=args.seed)
             flood.start()
         wall_start = time.monotonic()
         started_wall = None  # when the ground station had started the mission: the RTF's clock

@@ -1,0 +1,91 @@
+"""Fault injection end to end: lossy links, killed and frozen processes, hostile frames.
+
+Every run owns its instance (161-176) and asserts on what it left: dots.csv, the journal and
+report.json.  Faults come from ``dotpaint run`` itself (tools/faults.py): it knows its children,
+so no test looks for a process by name.
+"""
+import collections
+import csv
+import json
+
+import pytest
+
+from conftest import FIXTURES, run_dotpaint
+
+THREE = str(FIXTURES / "three_dots.csv")
+SHORT = str(FIXTURES / "short_drawing.csv")
+SORTIES = ("--drawing", SHORT, "--estimator", "best", "--battery-capacity", "150", "--swap-time", "5")
+
+
+def fault_run(out, instance, *args):
+    proc = run_dotpaint("run", "--gamma", "10", "--instance", str(instance), "--out", str(out), "--quiet", *args)
+    return proc, (json.loads((out / "report.json").read_text()) if (out / "report.json").exists() else None)
+
+
+def assert_exactly_once(out, report):
+    """Every planned dot painted once: one mark each (no stray), one journal line each."""
+    assert report["exactly_once"] and report["stray_marks"] == 0 and report["phase"] == "complete"
+    rows = list(csv.DictReader(open(out / "dots.csv")))
+    assert rows and all(r["painted"] == "1" for r in rows)
+    lines = [json.loads(line) for line in open(out / "journal.jsonl")]
+    painted = collections.Counter(r["index"] for r in lines if r["type"] == "dot")
+    assert sorted(painted) == list(range(len(rows))) and set(painted.values()) == {1}
+
+
+@pytest.mark.parametrize("loss", [0.1, 0.3])
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_lossy_duplicating_api_link(tmp_path, loss, seed):
+    instance = 160 + seed + (3 if loss > 0.2 else 0)
+    proc, report = fault_run(tmp_path, instance, "--drawing", THREE, "--seed", str(seed), "--api-loss", str(loss),
+                             "--api-dup", "0.02")
+    assert proc.returncode == 0, proc.stderr
+    assert_exactly_once(tmp_path, report)
+    relay = report["faults"]["relay"]
+    assert relay["dropped"] > 0.5 * loss * relay["passed"] and relay["duplicated"] > 0
+
+
+KILL_PHASES = ("configure", "arming", "takeoff", "offboard", "painting", "approach", "returning")
+BATTERY_PHASES = ("retreat", "battery_return", "battery_swap")  # the first retreat follows a contact
+
+
+@pytest.mark.parametrize("phases,extra", [(KILL_PHASES, ("--drawing", THREE)), (BATTERY_PHASES, SORTIES)],
+                         ids=["flight", "sorties"])
+def test_mission_computer_killed_in_every_phase(tmp_path, phases, extra):
+    faults = [a for phase in phases for a in ("--fault", f"kill-mission@{phase}")]
+    proc, report = fault_run(tmp_path, 171 if extra == SORTIES else 172, *extra, "--max-restarts", str(len(phases)), *faults)
+    assert proc.returncode == 0, proc.stderr
+    assert report["mission_restarts"] == len(phases), proc.stderr  # every fault fired
+    assert_exactly_once(tmp_path, report)
+    assert report["sorties"] == (2 if extra == SORTIES else 1)
+
+
+@pytest.mark.parametrize("phases,extra", [(("takeoff", "painting", "approach", "returning"), ("--drawing", THREE)),
+                                          (BATTERY_PHASES, SORTIES)], ids=["flight", "sorties"])
+def test_mission_computer_frozen_for_3_s_in_every_phase(tmp_path, phases, extra):
+    """SIGSTOP while the world goes on: the autopilot's offboard-loss failsafe holds the vehicle, and
+    the thawed mission computer takes over again without painting any dot twice."""
+    faults = [a for phase in phases for a in ("--fault", f"stop-mission@{phase}:3")]
+    proc, report = fault_run(tmp_path, 173 if extra == SORTIES else 174, *extra, *faults)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.count("fault stop-mission@") == len(phases)
+    assert_exactly_once(tmp_path, report)
+
+
+def test_killed_simulator_is_named_and_the_mission_computer_notices(tmp_path):
+    proc, _ = fault_run(tmp_path, 175, "--drawing", THREE, "--fault", "kill-sim@approach")
+    assert proc.returncode == 5, proc.stderr
+    assert "the simulator died (exit -9)" in proc.stderr
+    assert "the mission computer noticed the lost link and exited 3" in proc.stderr
+    assert "vehicle link lost" in (tmp_path / "mission.log").read_text()
+
+
+def test_hostile_frames_at_every_port_change_nothing(tmp_path):
+    """100,000 garbage, torn, forged-signature and foreign frames at each MAVLink port (arm, disarm,
+    land, mode changes, parameter sets, mission uploads, setpoints) while a signed mission flies."""
+    proc, report = fault_run(tmp_path, 176, "--drawing", SHORT, "--hostile", "100000")
+    assert proc.returncode == 0, proc.stderr
+    assert report["signed"] and report["faults"]["hostile_sent"] == 4 * 100_000
+    assert_exactly_once(tmp_path, report)
+    params = json.loads((tmp_path / "vehicle" / "params.json").read_text()) \
+        if (tmp_path / "vehicle" / "params.json").exists() else {}
+    assert params.get("MPC_XY_P", 0.0) != 50.0  # the forged PARAM_SET never landed
