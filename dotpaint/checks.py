@@ -68,9 +68,9 @@ def check_drawing(path: str | Path, dots: list[Dot], wall: WallGeometry | None, 
             if xz[b, 0] - xz[a, 0] >= PAD_DIAMETER_M:
                 break
             if np.hypot(*(xz[b] - xz[a])) < PAD_DIAMETER_M:
-                first, second = sorted((dots[a].line, dots[b].line))
-                raise InputError(f"{path}:{second}: dot {dots[b].x_m:g},{dots[b].z_m:g} overlaps the dot of line "
-                                 f"{first} (closer than the {PAD_DIAMETER_M * 100:g} cm paint pad)")
+                first, second = sorted((dots[a], dots[b]), key=lambda d: d.line)
+                raise InputError(f"{path}:{second.line}: dot {second.x_m:g},{second.z_m:g} overlaps the dot of line "
+                                 f"{first.line} (closer than the {PAD_DIAMETER_M * 100:g} cm paint pad)")
 
 
 def check_output_folder(out: Path) -> bool:

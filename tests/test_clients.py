@@ -15,7 +15,7 @@ INSTANCE = 70
 def vehicle(tmp_path_factory):
     state = tmp_path_factory.mktemp("state")
     proc = subprocess.Popen([sys.executable, "-m", "sim_bridge", "--scenario", "open", "--speed", "1",
-                             "--instance", str(INSTANCE), "--zenoh-port", "9370", "--state-dir", str(state)],
+                             "--instance", str(INSTANCE), "--state-dir", str(state)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     time.sleep(1.0)
     yield LinkPorts.for_instance(INSTANCE)

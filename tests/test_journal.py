@@ -29,6 +29,12 @@ def test_a_line_cut_by_a_kill_is_ignored_but_corruption_is_refused(tmp_path):
     with open(path, "a") as f:
         f.write('{"type": "dot", "index": 1, "pai')  # no newline: the write never finished
     assert not Journal(path).load().dots[1].painted
+    size = path.stat().st_size
+    resumed = Journal(path)  # the torn line is cut off: the next line starts clean
+    resumed.load()
+    resumed.write_sortie(2)
+    resumed.close()
+    assert path.stat().st_size < size + 40 and Journal(path).load().sortie == 2
     path.write_text(path.read_text() + '\n{"type": "sortie"\n')
     with pytest.raises(ValueError, match=r"j.jsonl:\d+: corrupt journal line"):
         Journal(path).load()

@@ -20,7 +20,7 @@ def vehicle(processes, request):
     extra = getattr(request, "param", [])
     instance = next(_instances)
     processes.start("sim", "sim_bridge", "--scenario", "open", "--speed", str(SPEED), "--instance", str(instance),
-                    "--zenoh-port", str(9000 + instance), "--state-dir", str(processes.log_dir / "state"), *extra)
+                    "--state-dir", str(processes.log_dir / "state"), *extra)
     return Client.gcs(instance), instance
 
 
@@ -111,7 +111,7 @@ def test_parameters_list_read_set_types_and_persistence(processes, vehicle):
     c.conn.close()
     processes.stop()
     processes.start("sim", "sim_bridge", "--scenario", "open", "--speed", str(SPEED), "--instance", str(instance),
-                    "--zenoh-port", str(9000 + instance), "--state-dir", str(processes.log_dir / "state"))
+                    "--state-dir", str(processes.log_dir / "state"))
     c2 = Client.gcs(instance)
     assert param(c2, "MIS_TAKEOFF_ALT").param_value == pytest.approx(3.5)
     assert struct.unpack("<i", struct.pack("<f", param(c2, "COM_OBL_RC_ACT").param_value))[0] == 4
@@ -229,6 +229,22 @@ def waypoint(c: Client, seq: int, north: float, east: float, alt: float, command
                                               int(lat * 1e7), int(lon * 1e7), alt, mavlink.MAV_MISSION_TYPE_MISSION)
 
 
+def test_lost_items_are_requested_again_and_a_stalled_upload_is_cancelled(vehicle):
+    """PX4's mission server: the awaited item is asked for again every 250 ms (simulated), and after
+    five unanswered requests the upload is cancelled; a new upload then succeeds."""
+    c, _ = vehicle
+    items = [waypoint(c, 0, 0, 0, 2.0, mavlink.MAV_CMD_NAV_TAKEOFF), waypoint(c, 1, 1.5, 0, 2.0),
+             waypoint(c, 2, 0, 0, 0, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH)]
+    c.drain()
+    c.conn.mav.mission_count_send(1, 1, len(items), mavlink.MAV_MISSION_TYPE_MISSION)
+    assert c.wait_msg("MISSION_REQUEST_INT").seq == 0
+    c.conn.mav.send(items[0])  # then the ground station "loses" item 1 and goes away
+    asked = [c.wait_msg("MISSION_REQUEST_INT").seq for _ in range(6)]
+    assert asked == [1] * 6  # the first request and five re-requests
+    assert c.wait_msg("MISSION_ACK", timeout=5).type == mavlink.MAV_MISSION_OPERATION_CANCELLED
+    assert upload(c, items) == mavlink.MAV_MISSION_ACCEPTED
+
+
 def test_mission_upload_download_errors_and_flight(vehicle):
     c, _ = vehicle
     items = [waypoint(c, 0, 0, 0, 2.0, mavlink.MAV_CMD_NAV_TAKEOFF), waypoint(c, 1, 1.5, 0, 2.0),
@@ -279,7 +295,7 @@ def test_signing_rejects_unsigned_commands_and_persists_timestamps(processes, ke
     instance = next(_instances)
     state = processes.log_dir / "state"
     processes.start("sim", "sim_bridge", "--scenario", "open", "--speed", str(SPEED), "--instance", str(instance),
-                    "--zenoh-port", str(9000 + instance), "--state-dir", str(state), "--signing-key", str(key_file))
+                    "--state-dir", str(state), "--signing-key", str(key_file))
     unsigned = Client.gcs(instance)  # heartbeats arrive (signed; pymavlink without a key still parses them)
     unsigned.conn.mav.command_long_send(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
     with pytest.raises(AssertionError):
@@ -303,7 +319,7 @@ def test_tlog_is_readable_by_pymavlink(processes, tmp_path):
     instance = next(_instances)
     tlog = tmp_path / "flight.tlog"
     processes.start("sim", "sim_bridge", "--scenario", "open", "--speed", str(SPEED), "--instance", str(instance),
-                    "--zenoh-port", str(9000 + instance), "--state-dir", str(tmp_path / "state"), "--tlog", str(tlog))
+                    "--state-dir", str(tmp_path / "state"), "--tlog", str(tlog))
     c = Client.gcs(instance)
     c.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 148)
     processes.stop()

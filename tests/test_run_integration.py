@@ -1,6 +1,5 @@
 """End to end over loopback UDP and zenoh: sim, mission computer, GCS as processes."""
 import csv
-import os
 import json
 import math
 
@@ -88,30 +87,6 @@ def test_low_battery_sortie_swaps_and_resumes(tmp_path):
     assert report["rmse_cm"] < 1.0  # best + gt
     rows = list(csv.DictReader(open(out / "dots.csv")))
     assert len(rows) == 14 and all(r["painted"] == "1" for r in rows)  # two registration dots for best
-
-
-def test_killed_mission_computer_resumes_from_its_journal(tmp_path):
-    import signal
-    import subprocess
-    import sys
-    import time
-    out = tmp_path / "kill"
-    run = subprocess.Popen([sys.executable, "-m", "tools.run", "--gamma", "10", "--drawing",
-                            str(FIXTURES / "short_drawing.csv"), "--instance", "9", "--out", str(out), "--quiet"],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    journal = out / "journal.jsonl"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and (not journal.exists() or journal.read_text().count('"type": "dot"') < 4):
-        time.sleep(0.05)
-    pids = subprocess.run(["pgrep", "-f", "mission --lockstep.*--vehicle v9"], capture_output=True, text=True).stdout
-    assert pids.split(), "mission computer not found"
-    for pid in pids.split():
-        os.kill(int(pid), signal.SIGKILL)
-    _, err = run.communicate(timeout=120)
-    assert run.returncode == 0, err
-    report = json.loads((out / "report.json").read_text())
-    assert report["mission_restarts"] == 1 and report["exactly_once"] and report["stray_marks"] == 0
-    assert report["message"].startswith("resumed from journal")
 
 
 def test_vo_mission_flies_on_board_localisation_only(tmp_path):

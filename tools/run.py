@@ -169,15 +169,17 @@ def check_inputs(args: argparse.Namespace):
     if not world.get("world", "walls"):
         raise InputError(f"scenario {args.scenario} has no wall to paint")
     for attr, section, key in (("gamma", "placement", "gamma_deg"), ("delta_x", "placement", "delta_x_m"),
-                               ("delta_y", "placement", "delta_y_m"), ("projection", "wall", "projection")):
-        if getattr(args, attr) is None:
-            setattr(args, attr, world.get(section, key))
-    for option, section, key in (("--gamma", "placement", "gamma_deg"), ("--delta-x", "placement", "delta_x_m"),
-                                 ("--delta-y", "placement", "delta_y_m"), ("--battery-capacity", "battery", "capacity_mah")):
-        try:
-            check_option(option, world.get(section, key))
-        except InputError as exc:
-            raise InputError(f"{world.source}: [{section}] {key}: {str(exc).split(': ', 1)[1]}") from None
+                               ("delta_y", "placement", "delta_y_m"), ("battery_capacity", "battery", "capacity_mah"),
+                               ("swap_time", "battery", "swap_time_s")):
+        if getattr(args, attr) is None:  # the scenario's value: a refusal names the file, section and key
+            try:
+                check_option("--" + attr.replace("_", "-"), world.get(section, key))
+            except InputError as exc:
+                raise InputError(f"{world.source}: [{section}] {key}: {str(exc).split(': ', 1)[1]}") from None
+            if attr in ("gamma", "delta_x", "delta_y"):
+                setattr(args, attr, world.get(section, key))
+    if args.projection is None:
+        args.projection = world.get("wall", "projection")
     wall = world.wall()
     check_drawing(args.drawing, dots, wall, args.projection)
     check_free(list(instance_ports(args.instance).values()), args.instance)

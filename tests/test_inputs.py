@@ -1,0 +1,113 @@
+"""Bad input is refused before anything starts: one line naming the file, line and field (or the
+option), exit 2, no result folder left behind, no process started."""
+import socket
+
+import pytest
+
+from conftest import run_dotpaint
+from dotpaint.checks import PAD_DIAMETER_M
+from dotpaint.ports import instance_ports
+
+INSTANCE = 180  # never started: every case is refused first
+
+
+def drawing(tmp_path, body: str | bytes, name="d.csv"):
+    path = tmp_path / name
+    if isinstance(body, bytes):
+        path.write_bytes(body)
+    else:
+        path.write_text("x_m,z_m\n" + body)
+    return path
+
+
+CASES = {
+    "binary": (b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR\xff\xfe", "not a text drawing"),
+    "nan": ("0.1,1.0\nnan,1.2\n", ":3: field x_m: 'nan' is not finite"),
+    "duplicate": ("0.1,1.0\n0.4,1.2\n0.11,1.01\n", ":4: dot 0.11,1.01 overlaps the dot of line 2"),
+    "off the wall": ("0.1,1.0\n40,1.2\n", ":3: field x_m: 40 is off the wall"),
+    "out of reach": ("0.1,1.0\n0.5,3.4\n", ":3: field z_m: 3.4 is out of reach"),
+    "too many": ("".join(f"{-4 + 0.05 * (i % 150):.2f},{0.5 + 0.05 * (i // 150):.2f}\n" for i in range(2001)),
+                 "2001 dots, more than the 2000 a mission upload carries"),
+}
+
+
+@pytest.mark.parametrize("case", CASES, ids=list(CASES))
+def test_bad_drawings_are_refused(tmp_path, case):
+    body, message = CASES[case]
+    path = drawing(tmp_path, body)
+    out = tmp_path / "never"
+    proc = run_dotpaint("run", "--drawing", str(path), "--instance", str(INSTANCE), "--out", str(out))
+    assert proc.returncode == 2, proc.stderr
+    assert message in proc.stderr and str(path) in proc.stderr
+    assert proc.stderr.strip().count("\n") == 0  # one line
+    assert not out.exists()
+
+
+OPTIONS = {
+    "capacity": (["--battery-capacity", "-5"], "--battery-capacity -5.0: must be within"),
+    "seed": (["--seed", "-1"], "--seed -1: must be within 0.."),
+    "gamma": (["--gamma", "1e308"], "--gamma 1e+308: must be within -30..30"),
+    "instance": (["--instance", "99999"], "--instance 99999: must be within 0..3999"),
+    "delta": (["--delta-y", "0.1"], "--delta-y 0.1: must be within -3..-0.5"),
+    "fault": (["--fault", "explode@approach"], "--fault 'explode@approach': expected KIND@PHASE"),
+    "loss": (["--api-loss", "1.5"], "--api-loss 1.5: must be within 0..1"),
+}
+
+
+@pytest.mark.parametrize("case", OPTIONS, ids=list(OPTIONS))
+def test_bad_options_are_refused(tmp_path, case):
+    args, message = OPTIONS[case]
+    out = tmp_path / "never"
+    proc = run_dotpaint("run", "--instance", str(INSTANCE), *args, "--out", str(out))
+    assert proc.returncode == 2 and message in proc.stderr, proc.stderr
+    assert not out.exists()
+
+
+def test_unwritable_output_folder_is_refused(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    proc = run_dotpaint("run", "--instance", str(INSTANCE), "--out", str(blocker / "out"))
+    assert proc.returncode == 2 and f"--out {blocker / 'out'}: cannot write there" in proc.stderr, proc.stderr
+
+
+def test_scenario_value_out_of_range_names_file_section_and_key(tmp_path):
+    scenario = tmp_path / "steep.toml"
+    scenario.write_text("[placement]\ngamma_deg = 45.0\n")
+    proc = run_dotpaint("run", "--scenario", str(scenario), "--instance", str(INSTANCE), "--out", str(tmp_path / "n"))
+    assert proc.returncode == 2 and f"{scenario}: [placement] gamma_deg: must be within -30..30" in proc.stderr
+    assert not (tmp_path / "n").exists()
+
+
+@pytest.mark.parametrize("owner", ["sim_api", "mission_zenoh", "gcs"])
+def test_a_port_in_use_is_refused_naming_it(tmp_path, owner):
+    """A second run on one instance stops at once instead of talking to the first one's processes."""
+    port = instance_ports(181)[owner]
+    kind = socket.SOCK_DGRAM if port.protocol == "udp" else socket.SOCK_STREAM
+    with socket.socket(socket.AF_INET, kind) as sock:
+        sock.bind(("127.0.0.1", port.number))
+        if kind == socket.SOCK_STREAM:
+            sock.listen()
+        proc = run_dotpaint("run", "--instance", "181", "--out", str(tmp_path / "n"))
+        sim = run_dotpaint("sim", "--instance", "181", "--lockstep") if owner == "sim_api" else None
+    assert proc.returncode == 2, proc.stderr
+    assert f"127.0.0.1:{port.number} ({port.purpose} of instance 181) is already in use" in proc.stderr
+    assert not (tmp_path / "n").exists()
+    if sim is not None:
+        assert sim.returncode == 2 and f"{port.number}" in sim.stderr and "in use" in sim.stderr
+
+
+def test_pad_spacing_constant_matches_the_airframe():
+    from sim_bridge.world import PAD_RADIUS_M
+    assert PAD_DIAMETER_M == pytest.approx(2 * PAD_RADIUS_M)
+
+
+def test_instance_shifts_every_port_in_every_command():
+    from mission.main import parse_args as mission_args
+    from sim_bridge.main import parse_args as sim_args
+    ports = instance_ports(3)
+    sim = sim_args(["--instance", "3", "--state-dir", "/tmp/dotpaint-test-state"])
+    mission = mission_args(["--instance", "3"])
+    assert sim.zenoh_port == ports["sim_zenoh"].number == 7478 and sim.vehicle == "v3"
+    assert mission.zenoh_port == ports["mission_zenoh"].number == 7477 and mission.vehicle == "v3"
+    assert mission.port == ports["mission_api"].number == 14543
+    assert {link.local_port for link in sim.links} == {ports["sim_gcs"].number, ports["sim_api"].number}

@@ -1,0 +1,143 @@
+"""Commands resolved by the vehicle's state, and links that strangers cannot steer (real sockets)."""
+import os
+import socket
+import time
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.link import LinkConfig, UdpLink
+from dotpaint.mavlink_udp import enable_signing
+from dotpaint.px4 import Px4Mode
+from mission.actions import DEADLINE_S, RESEND_S, Outcome, VehicleActions
+from mission.link import VehicleLink
+from mission.vehicle_state import LANDED_IN_AIR, LANDED_ON_GROUND, VehicleState
+from tools.faults import hostile_datagrams
+
+AUTOPILOT = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+
+
+def heartbeat(v: VehicleState, armed: bool, mode: Px4Mode, landed: int = LANDED_ON_GROUND) -> None:
+    v.update(AUTOPILOT.heartbeat_encode(2, 12, 128 if armed else 0, mode.custom_mode, 3))
+    v.landed_state = landed
+
+
+def ack(command: int, result: int):
+    return AUTOPILOT.command_ack_encode(command, result, 0, 0, 1, 191)
+
+
+@pytest.fixture
+def actions():
+    sent = []
+    v = VehicleState()
+    heartbeat(v, False, Px4Mode.LOITER)
+    return VehicleActions(sent.append, mavlink.MAVLink(None, 1, 191), v), v, sent
+
+
+def test_a_lost_ack_is_unknown_and_the_observed_state_decides(actions):
+    a, v, sent = actions
+    a.arm(0.0)
+    a.poll(RESEND_S)  # no ACK: sent again, confirmation 1
+    assert [m.confirmation for m in sent] == [0, 1] and a.current.outcome == Outcome.PENDING
+    heartbeat(v, True, Px4Mode.LOITER)  # armed, though no ACK ever came
+    a.poll(RESEND_S + 0.1)
+    assert a.outcome("arming") == Outcome.DONE
+
+
+def test_a_refusal_of_what_is_already_done_is_done(actions):
+    """Take-off ACCEPTED, its ACK lost, the retry DENIED because the vehicle is already climbing."""
+    a, v, sent = actions
+    heartbeat(v, True, Px4Mode.LOITER)
+    a.takeoff(0.0)
+    a.handle_ack(ack(mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_RESULT_DENIED))
+    a.poll(0.1)
+    assert a.current.outcome == Outcome.PENDING  # resolved at the next heartbeat, not on the ACK
+    heartbeat(v, True, Px4Mode.TAKEOFF)
+    a.poll(0.2)
+    assert a.outcome("takeoff") == Outcome.DONE
+
+
+def test_a_real_refusal_is_reported_after_a_fresh_heartbeat(actions):
+    a, v, _ = actions
+    a.arm(0.0)
+    a.handle_ack(ack(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_RESULT_DENIED))
+    a.poll(0.1)
+    assert a.current.outcome == Outcome.PENDING
+    heartbeat(v, False, Px4Mode.LOITER)
+    a.poll(0.2)
+    assert a.outcome("arming") == Outcome.REFUSED and "MAV_RESULT_DENIED" in a.current.describe()
+
+
+def test_silence_is_bounded_in_vehicle_time(actions):
+    a, v, sent = actions
+    a.offboard(0.0)
+    t = 0.0
+    while a.current.outcome == Outcome.PENDING:
+        t += 0.02
+        a.poll(t)
+    assert a.current.outcome == Outcome.NO_ANSWER and t == pytest.approx(DEADLINE_S, abs=0.05)
+    assert len(sent) == round(DEADLINE_S / RESEND_S)  # at 0, 0.5, ... 5.5 s
+
+
+def test_an_action_already_done_sends_nothing(actions):
+    a, v, sent = actions
+    heartbeat(v, True, Px4Mode.RTL, LANDED_IN_AIR)
+    a.return_home(0.0)
+    assert a.outcome("return to launch") == Outcome.DONE and sent == []
+
+
+def send_all(port: int, datagrams) -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        for d in datagrams:
+            s.sendto(d, ("127.0.0.1", port))
+
+
+def drain(link, until_s: float = 0.2) -> list:
+    got, deadline = [], time.monotonic() + until_s
+    while time.monotonic() < deadline:
+        got += link.receive()
+        time.sleep(0.01)
+    return got
+
+
+def test_signed_vehicle_link_accepts_nothing_hostile_and_keeps_its_peer():
+    key = os.urandom(32)
+    link = UdpLink(LinkConfig("api", 29101, 29102, signing_key=key))
+    try:
+        send_all(29101, hostile_datagrams(np.random.default_rng(5), 3000))
+        assert drain(link) == [] and link.peer == ("127.0.0.1", 29102)
+        assert link.ignored_unsigned > 0  # unsigned HEARTBEATs pass PX4's signing exception, and change nothing
+        friend = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+        enable_signing(friend, key)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.bind(("127.0.0.1", 29103))
+            s.sendto(friend.heartbeat_encode(18, 8, 0, 0, 4).pack(friend), ("127.0.0.1", 29101))
+            assert [m.get_type() for m in drain(link)] == ["HEARTBEAT"] and link.peer == ("127.0.0.1", 29103)
+            forged = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+            send_all(29101, [forged.heartbeat_encode(18, 8, 0, 0, 4).pack(forged)])
+            drain(link)
+            assert link.peer == ("127.0.0.1", 29103)
+    finally:
+        link.close()
+
+
+def test_mission_link_hears_only_its_autopilot():
+    """Without signing: a stranger's heartbeat claiming another system, or ours from another address
+    while our autopilot talks, neither becomes the peer nor reaches the vehicle state."""
+    link = VehicleLink(29111, target_system=1)
+    try:
+        foreign = mavlink.MAVLink(None, srcSystem=66, srcComponent=1)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as stranger, \
+                socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as autopilot:
+            stranger.bind(("127.0.0.1", 0))
+            autopilot.bind(("127.0.0.1", 0))
+            stranger.sendto(foreign.heartbeat_encode(2, 12, 128, 0, 4).pack(foreign), ("127.0.0.1", 29111))
+            assert drain(link) == [] and link.peer is None
+            autopilot.sendto(AUTOPILOT.heartbeat_encode(2, 12, 0, 0, 3).pack(AUTOPILOT), ("127.0.0.1", 29111))
+            assert len(drain(link)) == 1 and link.peer == autopilot.getsockname()
+            impostor = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+            stranger.sendto(impostor.heartbeat_encode(2, 12, 128, 0, 4).pack(impostor), ("127.0.0.1", 29111))
+            assert drain(link) == [] and link.peer == autopilot.getsockname() and link.ignored == 2
+    finally:
+        link.close()
