@@ -8,6 +8,8 @@ import pytest
 
 from dotpaint.px4 import LinkPorts
 
+pytestmark = pytest.mark.xdist_group("test_clients")  # its module fixture runs once, on one worker
+
 INSTANCE = 70
 
 

@@ -8,6 +8,8 @@ import pytest
 from conftest import FIXTURES, run_dotpaint
 from tools.results import rmse_cm_from_csv
 
+pytestmark = pytest.mark.xdist_group("test_run_integration")  # its module fixture runs once, on one worker
+
 LEVER_ARM_M = 0.30  # pad centre + radius: the paper's estimate absorbs it into delta_y
 
 

@@ -9,6 +9,8 @@ from conftest import FIXTURES, run_dotpaint
 from tools.random_walls import write_random_walls
 from tools.results import rmse_cm_from_csv
 
+pytestmark = pytest.mark.xdist_group("test_segmented_walls")  # its module fixture runs once, on one worker
+
 WIDE = str(FIXTURES / "wide_drawing.csv")  # 22 dots over the whole width: every segment is painted
 PAPER_WALLS = ["wall3-m10-0-p10", "wall3-m15-0-p15", "wall3-p10-0-p10", "wall3-m10-0-m10"]
 

@@ -12,6 +12,8 @@ from mission.estimators import RigidEstimate
 from mission.plan import build_plan
 from mission.segments import PaperSegmentsEstimator
 
+pytestmark = pytest.mark.xdist_group("test_segments")  # its module fixture runs once, on one worker
+
 DELTA = np.array([0.0, -1.1, 0.04])
 NOMINAL = RigidEstimate(DELTA, 0.0, 0)
 REACH_M = 0.30
