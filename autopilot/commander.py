@@ -17,8 +17,7 @@ from autopilot.hal import PoseSample
 from autopilot.mission_exec import Leg
 from dotpaint.px4 import IGNORE_POSITION, IGNORE_VELOCITY, IGNORE_YAW, IGNORE_YAW_RATE, Px4Mode
 
-# MAV_RESULT
-ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
+ACCEPTED, DENIED = mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED
 
 OFFBOARD_STREAM_MIN_AGE_S = 0.5  # PX4 wants > 2 Hz before switching
 LANDED_ALT_M = 0.3

@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from autopilot.hal import AirframeParams, PoseSample
+from dotpaint.frames import STANDARD_GRAVITY_MPS2
 
-GRAVITY_MPS2 = 9.80665
 
 
 @dataclass
@@ -103,13 +103,13 @@ class MulticopterController:
         self._vel_integral = np.clip(self._vel_integral + self._vel_i * vel_err * dt_s,
                                      -g.vel_i_limit_mps2, g.vel_i_limit_mps2)
         ax, ay, az = (self._vel_p * vel_err + self._vel_integral).tolist()
-        max_xy = GRAVITY_MPS2 * math.tan(g.max_tilt_rad)
+        max_xy = STANDARD_GRAVITY_MPS2 * math.tan(g.max_tilt_rad)
         xy = math.hypot(ax, ay)
         if xy > max_xy:
             ax, ay = ax * max_xy / xy, ay * max_xy / xy
-        az = min(az, 0.8 * GRAVITY_MPS2)  # never command free fall
+        az = min(az, 0.8 * STANDARD_GRAVITY_MPS2)  # never command free fall
         m = af.mass_kg
-        fx, fy, fz = m * ax, m * ay, m * (az - GRAVITY_MPS2)
+        fx, fy, fz = m * ax, m * ay, m * (az - STANDARD_GRAVITY_MPS2)
         fn = math.sqrt(fx * fx + fy * fy + fz * fz)
         zd = (-fx / fn, -fy / fn, -fz / fn)  # desired body z (down) axis
         r = pose.r_ned_from_frd

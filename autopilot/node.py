@@ -16,7 +16,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot import mission_exec, telemetry
-from autopilot.commander import ACCEPTED, DENIED, FAILED, UNSUPPORTED, Commander
+from autopilot.commander import ACCEPTED, DENIED, Commander
 from autopilot.control import MulticopterController
 from autopilot.hal import AirframeParams, VehicleHal
 from autopilot.link import LinkConfig, TlogWriter, UdpLink
@@ -26,6 +26,7 @@ from dotpaint import frames
 from dotpaint.mission_protocol import MissionServer
 from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID, Px4Mode
 
+FAILED, UNSUPPORTED = mavlink.MAV_RESULT_FAILED, mavlink.MAV_RESULT_UNSUPPORTED
 IDLE_MOTOR_FRACTION = 0.05
 FORCE_MAGIC = 21196
 

@@ -14,9 +14,9 @@ import math
 import numpy as np
 
 from autopilot.hal import ImuSample, PoseSample
+from dotpaint.frames import STANDARD_GRAVITY_MPS2
 from dotpaint import frames
 
-GRAVITY_MPS2 = 9.80665
 
 
 class VisionPositionSource:
@@ -60,7 +60,7 @@ class VisionPositionSource:
         omega = np.array(imu.gyro_frd_radps, float) - self.gyro_bias
         f = np.array(imu.accel_frd_mps2, float)
         norm = np.linalg.norm(f)
-        if abs(norm - GRAVITY_MPS2) < self.gate:  # only gravity: a tilt reference
+        if abs(norm - STANDARD_GRAVITY_MPS2) < self.gate:  # only gravity: a tilt reference
             measured_up = f / norm  # at rest the specific force points up
             predicted_up = r.T @ np.array([0.0, 0.0, -1.0])
             error = np.cross(measured_up, predicted_up)

@@ -23,6 +23,9 @@ import math
 
 import numpy as np
 
+STANDARD_GRAVITY_MPS2 = 9.80665  # g_n (ISO 80000-3); every module's gravity
+GRAVITY_NED_MPS2 = np.array([0.0, 0.0, STANDARD_GRAVITY_MPS2])  # gravity's acceleration in NED (down)
+
 # Diagonal flip between a z-up frame and its z-down image (FLU <-> FRD,
 # R_rho <-> NED).  It is its own inverse.
 FLIP_YZ = np.diag([1.0, -1.0, -1.0])

@@ -3,7 +3,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-STANDARD_GRAVITY_MPS2 = 9.80665
+from dotpaint.frames import STANDARD_GRAVITY_MPS2
+
 
 
 @dataclass

@@ -1,11 +1,11 @@
 """Choosing an estimator by name and by what the operator knows of the wall."""
 from __future__ import annotations
 
+from dotpaint.scenario import WALL_MODELS
 from mission import segments
 from mission.estimators import NoEstimator, PaperEstimator, RigidEstimate, WallEstimator, WallPlaneEstimator
 
 ESTIMATORS = ("none", "paper", "best")
-WALL_MODELS = ("flat", "segments")
 
 
 def make_estimator(name: str, initial: RigidEstimate, wall_model: str = "flat", projection: str = "viewer",

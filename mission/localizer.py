@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
-GRAVITY_NED = np.array([0.0, 0.0, 9.80665])
+from dotpaint.frames import GRAVITY_NED_MPS2
+
 HISTORY_S = 0.6
 IMU_PER_STEP = 2  # predict on pairs of IMU samples (averaged): half the cost, 8 ms steps at 250 Hz
 EYE3 = np.eye(3)
@@ -119,8 +120,8 @@ class VioLocalizer:
         b = np.zeros((10, 4))
         b[0:3, 0:3] = half_dt2 * r
         b[3:6, 0:3] = dt * r
-        b[0:3, 3] = half_dt2 * GRAVITY_NED
-        b[3:6, 3] = dt * GRAVITY_NED
+        b[0:3, 3] = half_dt2 * GRAVITY_NED_MPS2
+        b[3:6, 3] = dt * GRAVITY_NED_MPS2
         q = np.zeros((10, 10))
         qa = p.accel_noise_mps2 ** 2 / IMU_PER_STEP  # averaged samples
         idx = np.arange(3)

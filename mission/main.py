@@ -30,7 +30,8 @@ from dotpaint.px4 import (AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID, TYPE_MASK_PO
 from mission.actions import VehicleActions
 from mission.drawing_upload import DrawingReceiver
 from dotpaint.wall import PROJECTIONS
-from mission.estimator_choice import ESTIMATORS, WALL_MODELS, make_estimator
+from dotpaint.scenario import WALL_MODELS
+from mission.estimator_choice import ESTIMATORS, make_estimator
 from mission.estimators import RigidEstimate
 from mission.journal import Journal
 from mission.localizer import VioLocalizer

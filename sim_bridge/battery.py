@@ -10,8 +10,8 @@ from autopilot.hal import BatterySample
 
 @dataclass(frozen=True)
 class BatteryParams:
+    capacity_mah: float  # from the scenario ([battery] capacity_mah): its one home
     cells: int = 3
-    capacity_mah: float = 1500.0
     full_cell_v: float = 4.2
     empty_cell_v: float = 3.5
     internal_resistance_ohm: float = 0.05

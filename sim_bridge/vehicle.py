@@ -25,8 +25,8 @@ class SimVehicle:
     start-up, paper's "GT" case) converted to LOCAL_NED.
     """
 
-    def __init__(self, placement: world.Placement, seed: int, imu_noise: ImuNoise | None = None,
-                 battery: BatteryParams | None = None, wall: WallGeometry | None = None,
+    def __init__(self, placement: world.Placement, seed: int, battery: BatteryParams, imu_noise: ImuNoise | None = None,
+                 wall: WallGeometry | None = None,
                  ground_truth_source: bool = True):
         """``ground_truth_source=False`` (on-board localisation): the HAL offers no pose at all,
         so nothing in control or estimation can read ground truth."""
@@ -37,7 +37,7 @@ class SimVehicle:
         mujoco.mj_forward(self.model, self.data)
         self.rng = np.random.default_rng(seed)
         self.imu_model = ImuModel(imu_noise or ImuNoise.from_section(load_scenario("flat").section("imu")), self.rng)
-        self.battery = Battery(battery or BatteryParams())
+        self.battery = Battery(battery)
         self.paint = PaintRecorder()
         self._pad = self.model.geom("pad").id
         self._walls = {self.model.geom(name).id: name for name in world.wall_geom_names(wall)}
