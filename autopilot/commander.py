@@ -15,6 +15,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.control import Setpoint
 from autopilot.hal import PoseSample
 from autopilot.mission_exec import Leg
+from dotpaint import frames
 from dotpaint.px4 import IGNORE_POSITION, IGNORE_VELOCITY, IGNORE_YAW, IGNORE_YAW_RATE, Px4Mode
 
 ACCEPTED, DENIED = mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED
@@ -145,8 +146,7 @@ class Commander:
         yaw = yaw if math.isfinite(yaw) else self._yaw(self._pose)
         yaw_rate = yaw_rate if math.isfinite(yaw_rate) else 0.0
         if frame == 8:  # MAV_FRAME_BODY_NED: body-yaw-aligned, origin at the vehicle
-            c, s = math.cos(self._yaw(self._pose)), math.sin(self._yaw(self._pose))
-            rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            rot = frames.rot_z(self._yaw(self._pose))
             pos, vel = rot @ pos + here, rot @ vel
         elif frame != 1:
             return  # only LOCAL_NED and BODY_NED are accepted, as PX4
@@ -183,8 +183,7 @@ class Commander:
     def _yaw(pose: PoseSample | None) -> float:
         if pose is None:
             return 0.0
-        r = pose.r_ned_from_frd
-        return math.atan2(r[1, 0], r[0, 0])
+        return frames.yaw_of_rotmat(pose.r_ned_from_frd)
 
     def _capture_hold(self) -> None:
         if self._pose is not None:

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from autopilot.hal import AirframeParams, PoseSample
+from dotpaint import frames
 from dotpaint.frames import STANDARD_GRAVITY_MPS2
 
 
@@ -114,7 +115,7 @@ class MulticopterController:
         zd = (-fx / fn, -fy / fn, -fz / fn)  # desired body z (down) axis
         r = pose.r_ned_from_frd
         thrust = max(0.0, -(fx * r[0, 2] + fy * r[1, 2] + fz * r[2, 2]))
-        yaw = sp.yaw_rad if sp.yaw_rad is not None else math.atan2(r[1, 0], r[0, 0])
+        yaw = sp.yaw_rad if sp.yaw_rad is not None else frames.yaw_of_rotmat(r)
         xc = (math.cos(yaw), math.sin(yaw), 0.0)
         yd = _unit(_cross(zd, xc))
         xd = _cross(yd, zd)

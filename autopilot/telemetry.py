@@ -89,7 +89,7 @@ def battery_status(mav: mavlink.MAVLink, battery: BatterySample, params: dict[st
 def home_position(mav: mavlink.MAVLink, cmd: Commander) -> mavlink.MAVLink_message:
     h = cmd.home_ned
     lat, lon, alt = frames.ned_to_global(h)
-    q = [math.cos(cmd.home_yaw_rad / 2), 0.0, 0.0, math.sin(cmd.home_yaw_rad / 2)]
+    q = frames.quat_wxyz_of_yaw(cmd.home_yaw_rad)
     return mav.home_position_encode(int(lat * 1e7), int(lon * 1e7), int(alt * 1000), float(h[0]), float(h[1]),
                                     float(h[2]), q, 0.0, 0.0, 0.0)
 

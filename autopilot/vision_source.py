@@ -46,7 +46,7 @@ class VisionPositionSource:
         self._vision_yaw = yaw_rad
         if first:  # align the heading at once, then track it
             roll, pitch, _ = frames.euler_zyx_of_rotmat(self.r_ned_from_frd)
-            self.r_ned_from_frd = _euler_to_rotmat(roll, pitch, yaw_rad)
+            self.r_ned_from_frd = frames.rotmat_of_euler_zyx(roll, pitch, yaw_rad)
 
     def on_imu(self, imu: ImuSample) -> None:
         if self._last_imu_us is None:
@@ -93,10 +93,3 @@ def _exp_so3(w: np.ndarray) -> np.ndarray:
 def _orthonormal(r: np.ndarray) -> np.ndarray:
     u, _, vt = np.linalg.svd(r)
     return u @ vt
-
-
-def _euler_to_rotmat(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])

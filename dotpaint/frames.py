@@ -116,6 +116,11 @@ def flu_attitude_to_frd_ned(r_rho_from_flu: np.ndarray) -> np.ndarray:
 frd_ned_attitude_to_flu = flu_attitude_to_frd_ned
 
 
+def quat_wxyz_of_yaw(yaw_rad: float) -> list[float]:
+    """The attitude quaternion of a pure heading (level)."""
+    return [math.cos(yaw_rad / 2.0), 0.0, 0.0, math.sin(yaw_rad / 2.0)]
+
+
 def yaw_of_rotmat(r: np.ndarray) -> float:
     """Heading of a rotation matrix: angle of its x axis about the frame's z."""
     return math.atan2(r[1, 0], r[0, 0])
@@ -127,6 +132,14 @@ def euler_zyx_of_rotmat(r: np.ndarray) -> tuple[float, float, float]:
     roll = math.atan2(r[2, 1], r[2, 2])
     yaw = math.atan2(r[1, 0], r[0, 0])
     return roll, pitch, yaw
+
+
+def rotmat_of_euler_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """The rotation of (roll, pitch, yaw), aerospace ZYX order: the inverse of :func:`euler_zyx_of_rotmat`."""
+    cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
 
 
 # A flat-earth geodetic reference for missions in global frames: the vehicle

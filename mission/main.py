@@ -188,8 +188,7 @@ class MissionComputer:
         loc = self.localizer
         if loc.reset_counter is None:
             return  # nothing tracked yet: the autopilot must see no valid position
-        half = self._vo_yaw_ned / 2.0
-        q = [math.cos(half), 0.0, 0.0, math.sin(half)]
+        q = frames.quat_wxyz_of_yaw(self._vo_yaw_ned)
         var = loc.position_sigma_m() ** 2
         self.link.send(self.link.mav.odometry_encode(
             int(round(now_s * 1e6)), mavlink.MAV_FRAME_LOCAL_FRD, mavlink.MAV_FRAME_BODY_FRD,
