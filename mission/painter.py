@@ -100,6 +100,7 @@ class PaintMission:
         self._hold = np.zeros(3)
         self._hold_psi_rad = 0.0
         self._backing_off = False
+        self._configure_hold: Setpoint | None = None
         self._config_step = 0
         self.reached: list[int] = []  # item seqs painted since the last tick (MISSION_ITEM_REACHED)
         self._handlers = {
@@ -421,6 +422,15 @@ class PaintMission:
             return Setpoint(self._hold_psi_rad, position_rho_m=self._hold)
         if self.vehicle.position_time_s < 0:
             return Setpoint(math.nan)  # nothing known yet: hold wherever it is
+        if self.phase == Phase.CONFIGURE:
+            if self._configure_hold is None:
+                # A restart may find the pad at the wall: until it takes charge (heartbeat, landed state,
+                # battery: up to a second), hold backed off along the next dot's approach, at the yaw
+                # of the moment.  Only OFFBOARD follows setpoints: on the pad or in RTL this is moot.
+                back = self.estimator.approach_direction_rho(self._ref())
+                self._configure_hold = Setpoint(self.vehicle.psi_rad, position_rho_m=self.vehicle.position_rho_m
+                                                - self.config.retreat_distance_m * back)
+            return self._configure_hold
         return Setpoint(self.vehicle.psi_rad, position_rho_m=self.vehicle.position_rho_m.copy())
 
     def fail(self, now_s: float, why: str) -> None:
