@@ -59,7 +59,8 @@ def test_mission_computer_killed_in_every_phase(tmp_path, phases, extra):
     assert report["sorties"] == (2 if extra == SORTIES else 1)
 
 
-@pytest.mark.parametrize("phases,extra", [(("takeoff", "painting", "approach", "returning"), ("--drawing", THREE)),
+@pytest.mark.parametrize("phases,extra", [(("configure", "arming", "takeoff", "offboard", "painting", "approach",
+                                            "returning"), ("--drawing", THREE)),
                                           (BATTERY_PHASES, SORTIES)], ids=["flight", "sorties"])
 def test_mission_computer_frozen_for_3_s_in_every_phase(tmp_path, phases, extra):
     """SIGSTOP while the world goes on: the autopilot's offboard-loss failsafe holds the vehicle, and

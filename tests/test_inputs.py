@@ -78,19 +78,19 @@ def test_scenario_value_out_of_range_names_file_section_and_key(tmp_path):
     assert not (tmp_path / "n").exists()
 
 
-@pytest.mark.parametrize("owner", ["sim_api", "mission_zenoh", "gcs"])
-def test_a_port_in_use_is_refused_naming_it(tmp_path, owner):
+@pytest.mark.parametrize("owner,instance", [("sim_api", 181), ("mission_zenoh", 182), ("gcs", 183)])
+def test_a_port_in_use_is_refused_naming_it(tmp_path, owner, instance):
     """A second run on one instance stops at once instead of talking to the first one's processes."""
-    port = instance_ports(181)[owner]
+    port = instance_ports(instance)[owner]
     kind = socket.SOCK_DGRAM if port.protocol == "udp" else socket.SOCK_STREAM
     with socket.socket(socket.AF_INET, kind) as sock:
         sock.bind(("127.0.0.1", port.number))
         if kind == socket.SOCK_STREAM:
             sock.listen()
-        proc = run_dotpaint("run", "--instance", "181", "--out", str(tmp_path / "n"))
-        sim = run_dotpaint("sim", "--instance", "181", "--lockstep") if owner == "sim_api" else None
+        proc = run_dotpaint("run", "--instance", str(instance), "--out", str(tmp_path / "n"))
+        sim = run_dotpaint("sim", "--instance", str(instance), "--lockstep") if owner == "sim_api" else None
     assert proc.returncode == 2, proc.stderr
-    assert f"127.0.0.1:{port.number} ({port.purpose} of instance 181) is already in use" in proc.stderr
+    assert f"127.0.0.1:{port.number} ({port.purpose} of instance {instance}) is already in use" in proc.stderr
     assert not (tmp_path / "n").exists()
     if sim is not None:
         assert sim.returncode == 2 and f"{port.number}" in sim.stderr and "in use" in sim.stderr

@@ -24,7 +24,8 @@ def vehicle(processes, request):
     return Client.gcs(instance), instance
 
 
-_instances = iter(range(100, 160))
+_instances = iter(range(100, 160))  # one iterator per worker process: the module stays on one worker
+pytestmark = pytest.mark.xdist_group("test_px4_compat")
 
 
 def test_identity_streams_and_requests(vehicle):
