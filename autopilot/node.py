@@ -9,18 +9,20 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot import mission_exec, telemetry
+from autopilot.streams import GCS_STREAMS_HZ, API_STREAMS_HZ, STREAM_NAMES, LinkState, TelemetryBuilder, queue_due
 from autopilot.commander import ACCEPTED, DENIED, Commander
 from autopilot.control import MulticopterController
 from autopilot.hal import AirframeParams, VehicleHal
 from autopilot.link import LinkConfig, TlogWriter, UdpLink
-from autopilot.params import BY_NAME, GAIN_PARAMS, SPECS, ParamStore, from_wire, wire_value
+from autopilot.failsafe import BatteryFailsafe
+from autopilot.param_service import ParamService
+from autopilot.params import ParamStore
 from autopilot.vision_source import VisionPositionSource
 from dotpaint import frames
 from dotpaint.mission_protocol import MissionServer
@@ -29,41 +31,6 @@ from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID, Px4Mode
 FAILED, UNSUPPORTED = mavlink.MAV_RESULT_FAILED, mavlink.MAV_RESULT_UNSUPPORTED
 IDLE_MOTOR_FRACTION = 0.05
 FORCE_MAGIC = 21196
-
-# Default streams (Hz), as PX4's "onboard" (API) and "normal" (GCS) profiles.
-API_STREAMS_HZ = {"HEARTBEAT": 1, "HIGHRES_IMU": 50, "ATTITUDE_QUATERNION": 50, "ATTITUDE": 20,
-                  "LOCAL_POSITION_NED": 30, "GLOBAL_POSITION_INT": 5, "EXTENDED_SYS_STATE": 5, "SYS_STATUS": 1,
-                  "BATTERY_STATUS": 1, "HOME_POSITION": 0.5, "SYSTEM_TIME": 1, "MISSION_CURRENT": 1}
-GCS_STREAMS_HZ = {"HEARTBEAT": 1, "ATTITUDE": 10, "ATTITUDE_QUATERNION": 10, "LOCAL_POSITION_NED": 10,
-                  "GLOBAL_POSITION_INT": 5, "EXTENDED_SYS_STATE": 1, "SYS_STATUS": 1, "BATTERY_STATUS": 1,
-                  "HOME_POSITION": 0.5, "SYSTEM_TIME": 1, "HIGHRES_IMU": 5, "MISSION_CURRENT": 1}
-
-STREAM_IDS = {name: getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in API_STREAMS_HZ}
-STREAM_NAMES = {v: k for k, v in STREAM_IDS.items()}
-
-
-@dataclass
-class Stream:
-    interval_us: int
-    next_due_us: int = 0
-
-
-@dataclass
-class LinkState:
-    link: UdpLink
-    default_hz: dict[str, float]
-    streams: dict[str, Stream] = field(default_factory=dict)
-
-    def reset_stream(self, name: str, interval_us: int | None) -> None:
-        """Set a stream's interval; None restores the default, <= 0 stops it."""
-        if interval_us is None:
-            hz = self.default_hz.get(name, 0)
-            interval_us = int(1e6 / hz) if hz > 0 else -1
-        if interval_us <= 0:
-            self.streams.pop(name, None)
-        else:
-            self.streams[name] = Stream(interval_us)
-
 
 class AutopilotNode:
     def __init__(self, hal: VehicleHal, airframe: AirframeParams, links: list[LinkConfig],
@@ -80,7 +47,11 @@ class AutopilotNode:
             for name in state.default_hz:
                 state.reset_stream(name, None)
         self.commander = Commander(self.params, self.status_text)
+        self.telemetry = TelemetryBuilder(hal, self.commander, self.params, lambda: self.pose)
         self.controller = MulticopterController(airframe, self.params.gains())
+        self.param_service = ParamService(self.params, self.send_all,
+                                          on_gains=lambda: self.controller.set_gains(self.params.gains()))
+        self.battery_failsafe = BatteryFailsafe(self.params, self.commander, self.status_text)
         # One mission store for all links; answers go back on the link that asked.
         self._reply_link: UdpLink | None = None
         self.missions = MissionServer(self._reply, self.links[0].link.mav, mission_exec.item_error,
@@ -89,7 +60,6 @@ class AutopilotNode:
         self.message_hooks: list[Callable[[UdpLink, mavlink.MAVLink_message], None]] = []
         self._last_tick_us: int | None = None
         self.pose = self.vision.pose(0.0) if vision is not None else hal.read_pose()
-        self._battery_state = mavlink.MAV_BATTERY_CHARGE_STATE_OK
 
     # -- I/O ---------------------------------------------------------------
     def poll(self) -> int:
@@ -155,7 +125,7 @@ class AutopilotNode:
         elif kind in ("COMMAND_LONG", "COMMAND_INT"):
             self._command(source, msg, now_s)
         elif kind.startswith("PARAM_"):
-            self._param(source, msg)
+            self.param_service.handle(source.link, msg)
         elif kind.startswith("MISSION_"):
             self._reply_link = source.link
             self.missions.locked = self.commander.mode == Px4Mode.MISSION
@@ -175,29 +145,6 @@ class AutopilotNode:
             self.vision.on_vision(now_s, np.array([msg.x, msg.y, msg.z]), np.array([msg.vx, msg.vy, msg.vz]), yaw)
         else:
             self.vision.on_vision(now_s, np.array([msg.x, msg.y, msg.z]), np.full(3, np.nan), msg.yaw)
-
-    def _param(self, source: LinkState, msg: mavlink.MAVLink_message) -> None:
-        kind = msg.get_type()
-        if kind == "PARAM_REQUEST_LIST":
-            for spec in SPECS:
-                source.link.queue(self._param_value(source.link.mav, spec.name))
-            source.link.flush()
-            return
-        name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else msg.param_id
-        if kind == "PARAM_REQUEST_READ":
-            if msg.param_index >= 0:
-                name = SPECS[msg.param_index].name if msg.param_index < len(SPECS) else None
-            if name in BY_NAME:
-                source.link.send(self._param_value(source.link.mav, name))
-        elif kind == "PARAM_SET" and name in BY_NAME:
-            if self.params.set(name, from_wire(BY_NAME[name], msg.param_value)) and name in GAIN_PARAMS:
-                self.controller.set_gains(self.params.gains())
-            self.send_all(lambda mav: self._param_value(mav, name))  # PX4 broadcasts the new value
-
-    def _param_value(self, mav: mavlink.MAVLink, name: str) -> mavlink.MAVLink_message:
-        spec = BY_NAME[name]
-        return mav.param_value_encode(name.encode(), wire_value(spec, self.params[name]), spec.type, len(SPECS),
-                                      self.params.index(name))
 
     def _setup_signing(self, source: LinkState, msg: mavlink.MAVLink_message) -> None:
         """Accept a new key on this link only while disarmed (PX4); never forwarded."""
@@ -260,7 +207,7 @@ class AutopilotNode:
         if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             source.link.send(telemetry.autopilot_version(mav))
         elif msg_id in STREAM_NAMES:
-            source.link.send(self.build_message(STREAM_NAMES[msg_id], mav))
+            source.link.send(self.telemetry.build(STREAM_NAMES[msg_id], mav))
         else:
             return DENIED
         return ACCEPTED
@@ -278,7 +225,7 @@ class AutopilotNode:
         else:
             self.pose = self.hal.read_pose()
         pose = self.pose
-        self._battery_failsafe()
+        self.battery_failsafe.update(now_us * 1e-6, self.hal.read_battery().remaining_fraction)
         setpoint = self.commander.step(now_us * 1e-6, pose)
         if setpoint is None:
             self.controller.reset()
@@ -288,7 +235,7 @@ class AutopilotNode:
         self.hal.write_motors(motors)
         self.missions.poll()  # re-request a lost item, cancel a stalled upload (PX4: every 250 ms)
         self._mission_progress()
-        self._stream(now_us)
+        queue_due(self.links, now_us, self.telemetry.build)
 
     def _mission_progress(self) -> None:
         for kind, seq in self.commander.mission_events:
@@ -297,60 +244,6 @@ class AutopilotNode:
             else:
                 self.send_all(lambda mav, s=seq: mav.mission_current_encode(s))
         self.commander.mission_events.clear()
-
-    def _battery_failsafe(self) -> None:
-        fraction = self.hal.read_battery().remaining_fraction
-        state = telemetry.charge_state(fraction, self.params)
-        if state == self._battery_state:
-            return
-        self._battery_state = state
-        names = {mavlink.MAV_BATTERY_CHARGE_STATE_LOW: "low", mavlink.MAV_BATTERY_CHARGE_STATE_CRITICAL: "critical",
-                 mavlink.MAV_BATTERY_CHARGE_STATE_EMERGENCY: "emergency", mavlink.MAV_BATTERY_CHARGE_STATE_OK: "ok"}
-        self.status_text(4, f"Battery {names[state]}: {fraction * 100:.0f}% remaining")
-        c = self.commander
-        action = int(self.params["COM_LOW_BAT_ACT"])  # PX4: 0 warn, 2 Land at critical, 3 Return, then Land
-        if not c.armed or c.landed == c.landed.ON_GROUND or action == 0:
-            return
-        now_s = self.hal.time_us() * 1e-6
-        if state == mavlink.MAV_BATTERY_CHARGE_STATE_CRITICAL and c.mode not in (Px4Mode.RTL, Px4Mode.LAND):
-            c.set_mode(now_s, Px4Mode.LAND if action == 2 else Px4Mode.RTL)
-        elif state == mavlink.MAV_BATTERY_CHARGE_STATE_EMERGENCY and c.mode != Px4Mode.LAND:
-            c.set_mode(now_s, Px4Mode.LAND)
-
-    def _stream(self, now_us: int) -> None:
-        for state in self.links:
-            for name, stream in state.streams.items():
-                if now_us >= stream.next_due_us:
-                    stream.next_due_us = max(stream.next_due_us + stream.interval_us, now_us)
-                    state.link.queue(self.build_message(name, state.link.mav))
-
-    def build_message(self, name: str, mav: mavlink.MAVLink) -> mavlink.MAVLink_message:
-        c = self.commander
-        if name == "HEARTBEAT":
-            return telemetry.heartbeat(mav, c)
-        if name == "HIGHRES_IMU":
-            return telemetry.highres_imu(mav, self.hal.read_imu())
-        if name == "ATTITUDE":
-            return telemetry.attitude(mav, self.pose, self.hal.read_imu())
-        if name == "ATTITUDE_QUATERNION":
-            return telemetry.attitude_quaternion(mav, self.pose, self.hal.read_imu())
-        if name == "LOCAL_POSITION_NED":
-            return telemetry.local_position_ned(mav, self.pose)
-        if name == "EXTENDED_SYS_STATE":
-            return telemetry.extended_sys_state(mav, c)
-        if name == "SYS_STATUS":
-            return telemetry.sys_status(mav, self.hal.read_battery())
-        if name == "BATTERY_STATUS":
-            return telemetry.battery_status(mav, self.hal.read_battery(), self.params)
-        if name == "HOME_POSITION":
-            return telemetry.home_position(mav, c)
-        if name == "SYSTEM_TIME":
-            return telemetry.system_time(mav, self.hal.time_us())
-        if name == "GLOBAL_POSITION_INT":
-            return telemetry.global_position_int(mav, self.pose, c)
-        if name == "MISSION_CURRENT":
-            return mav.mission_current_encode(min(c.mission_seq, max(0, len(c.mission_legs) - 1)))
-        raise KeyError(name)
 
     def flush(self) -> None:
         """Send the queued telemetry of every link."""

@@ -27,7 +27,8 @@ import zenoh
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.link import LinkConfig, TlogWriter
-from autopilot.node import GCS_STREAMS_HZ, AutopilotNode, default_links
+from autopilot.node import AutopilotNode, default_links
+from autopilot.streams import GCS_STREAMS_HZ
 from autopilot.params import ParamStore
 from autopilot.vision_source import VisionPositionSource
 from dotpaint import bus, frames
@@ -268,7 +269,7 @@ class SimRunner:
                 return
             if now - last_send >= resend_s:
                 self.api.resend_last()
-                self.node.send_all(lambda mav: self.node.build_message("HEARTBEAT", mav))
+                self.node.send_all(lambda mav: self.node.telemetry.build("HEARTBEAT", mav))
                 last_send = now
             ready, _, _ = select.select(sockets, [], [], max(0.0, resend_s - (now - last_send)))
             if ready:
