@@ -103,7 +103,7 @@ def test_pad_spacing_constant_matches_the_airframe():
 
 def test_instance_shifts_every_port_in_every_command():
     from mission.main import parse_args as mission_args
-    from sim_bridge.main import parse_args as sim_args
+    from sim_bridge.cli import parse_args as sim_args
     ports = instance_ports(3)
     sim = sim_args(["--instance", "3", "--state-dir", "/tmp/dotpaint-test-state"])
     mission = mission_args(["--instance", "3"])
