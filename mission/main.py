@@ -36,7 +36,8 @@ from mission.estimators import RigidEstimate
 from mission.journal import Journal
 from mission.localizer import VioLocalizer
 from mission.link import VehicleLink, mavlink
-from mission.painter import PainterConfig, PaintMission, Setpoint
+from mission.painter import PaintMission
+from mission.painter_types import PainterConfig, Setpoint
 from mission.plan import build_plan
 from mission.publisher import StatePublisher
 from mission.vehicle_state import VehicleState

@@ -10,9 +10,7 @@ as standard MAVLink (arm, NAV_TAKEOFF, DO_SET_MODE offboard, setpoints, RTL).
 """
 from __future__ import annotations
 
-import enum
 import math
-from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -23,53 +21,11 @@ from dotpaint.px4 import Px4Mode
 from mission.actions import Outcome, VehicleActions
 from mission.contact import ContactDetector
 from mission.estimators import RigidEstimate, WallEstimator
+from mission.approach import approach_velocity, replay_journal, waiting_point
 from mission.journal import Journal, JournalState
+from mission.painter_types import Phase, PainterConfig, Setpoint
 from mission.plan import PlannedDot
 from mission.vehicle_state import LANDED_IN_AIR, LANDED_ON_GROUND, VehicleState, yaw_error_rad
-
-
-@dataclass(frozen=True)
-class PainterConfig:
-    standoff_m: float = 1.0  # Delta: waiting point distance before the target
-    approach_speed_mps: float = 0.3
-    hold_gain_per_s: float = 1.5  # x/z correction while approaching
-    arrive_tolerance_m: float = 0.05
-    arrive_speed_mps: float = 0.08
-    arrive_yaw_tolerance_rad: float = math.radians(2.0)
-    settle_time_s: float = 0.6
-    retreat_distance_m: float = 0.3  # back-off before heading for the next dot
-    approach_overshoot_m: float = 0.8  # give up if this far past the expected contact
-    imu_interval_us: int = 4000  # HIGHRES_IMU requested at 250 Hz
-    position_interval_us: int = 20000
-    return_battery_fraction: float = 0.25  # go home for a fresh pack below this, between dots
-    full_battery_fraction: float = 0.95  # a swapped pack
-    swap_timeout_s: float = 900.0  # give up waiting for the crew
-
-
-class Phase(enum.Enum):
-    WAIT_DRAWING = "waiting_drawing"
-    READY = "ready"
-    CONFIGURE = "configure"
-    ARM = "arming"
-    TAKEOFF = "takeoff"
-    OFFBOARD = "offboard"
-    GOTO = "painting"
-    APPROACH = "approach"
-    RETREAT = "retreat"
-    SORTIE_END = "battery_return"  # going home for a fresh pack
-    SWAP = "battery_swap"  # on the pad, waiting for the crew
-    RETURN = "returning"
-    COMPLETE = "complete"
-    FAILED = "failed"
-
-
-@dataclass
-class Setpoint:
-    """Offboard setpoint in R_rho: position or velocity, with yaw psi; neither: hold where it is (NaN)."""
-
-    psi_rad: float
-    position_rho_m: np.ndarray | None = None
-    velocity_rho_mps: np.ndarray | None = None
 
 
 class PaintMission:
@@ -123,17 +79,8 @@ class PaintMission:
     def resume(self, saved: JournalState, now_s: float) -> None:
         """Continue a journaled mission: estimator re-fed in painting order; what to do next is
         decided from the vehicle's state once it is known (:meth:`_take_charge`)."""
-        self.plan = [PlannedDot(d.index, d.kind, np.array(d.ref_w), seq) for d, seq in zip(saved.dots, saved.item_seqs)]
+        self.plan = replay_journal(saved, self.estimator, self.odometry_resets)
         self.states = saved.dots
-        sortie = None
-        for index in saved.painted_order:
-            if self.odometry_resets and sortie is not None and self.states[index].sortie != sortie:
-                self.estimator.new_frame()
-            sortie = self.states[index].sortie
-            state = self.states[index]
-            self.estimator.add_contact(self.plan[index].ref_w, np.array(state.contact_rho), state.contact_psi_rad or 0.0)
-        if self.odometry_resets and sortie is not None and sortie != saved.sortie:
-            self.estimator.new_frame()
         self.sortie = saved.sortie
         self._refresh_targets()
         for s in self.states:
@@ -333,11 +280,8 @@ class PaintMission:
     def _ref(self) -> np.ndarray:
         return self.plan[min(self.current, len(self.plan) - 1)].ref_w
 
-    def _target(self) -> np.ndarray:
-        return self.estimator.target_rho(self._ref())
-
     def _waiting_point(self) -> np.ndarray:
-        return self._target() - self.config.standoff_m * self.estimator.approach_direction_rho(self._ref())
+        return waiting_point(self.estimator, self._ref(), self.config.standoff_m)
 
     def _arrived(self, now_s: float, point: np.ndarray) -> bool:
         v, c = self.vehicle, self.config
@@ -411,13 +355,8 @@ class PaintMission:
         if self.phase == Phase.GOTO:
             return Setpoint(psi, position_rho_m=self._waiting_point())
         if self.phase == Phase.APPROACH:
-            # Along the approach direction at the approach speed; across it, back onto the line
-            # through the waiting point (a P loop on the cross-track error).
-            c, pos = self.config, self.vehicle.position_rho_m
-            direction = self.estimator.approach_direction_rho(self._ref())
-            offset = self._waiting_point() - pos
-            cross = offset - (offset @ direction) * direction
-            return Setpoint(psi, velocity_rho_mps=c.approach_speed_mps * direction + c.hold_gain_per_s * cross)
+            return Setpoint(psi, velocity_rho_mps=approach_velocity(self.estimator, self._ref(),
+                                                                    self.vehicle.position_rho_m, self.config))
         if self.phase in (Phase.RETREAT, Phase.OFFBOARD):
             return Setpoint(self._hold_psi_rad, position_rho_m=self._hold)
         if self.vehicle.position_time_s < 0:
