@@ -34,7 +34,7 @@ from dotpaint.scenario import WALL_MODELS
 from mission.estimator_choice import ESTIMATORS, make_estimator
 from mission.estimators import RigidEstimate
 from mission.journal import Journal
-from mission.localizer import VioLocalizer
+from mission.onboard_localization import OnboardLocalization
 from mission.link import VehicleLink, mavlink
 from mission.painter import PaintMission
 from mission.painter_types import PainterConfig, Setpoint
@@ -107,8 +107,7 @@ class MissionComputer:
         key = read_key_file(args.signing_key) if args.signing_key else None
         self.link = VehicleLink(args.port, args.target_system, key, args.host)
         self.vehicle = VehicleState(use_local_position=args.localization == "gt")
-        self.localizer = VioLocalizer() if args.localization == "vo" else None
-        self._vo_yaw_ned = 0.0
+        self.localization = OnboardLocalization() if args.localization == "vo" else None
         self.publisher = StatePublisher(session, args.vehicle)
         self.actions = VehicleActions(self.link.send, self.link.mav, self.vehicle)
         initial = RigidEstimate(np.array([0.0, -args.nominal_distance, args.home_height]), 0.0, 0)
@@ -119,7 +118,7 @@ class MissionComputer:
         estimator = make_estimator(args.estimator, initial, args.wall_model, args.projection, args.pad_reach,
                                    CONTACT_SIGMA_M[args.localization])
         self.mission = PaintMission(config, estimator, self.actions,
-                                    self.publisher, self.vehicle, self.journal, odometry_resets=self.localizer is not None,
+                                    self.publisher, self.vehicle, self.journal, odometry_resets=self.localization is not None,
                                     send_now=self._send_setpoint)
         self.receiver = DrawingReceiver(self.link.send, self.link.mav)
         if saved is not None:
@@ -131,7 +130,6 @@ class MissionComputer:
         self._last_heartbeat_vehicle = -math.inf
         self._last_status_wall = 0.0
         self._last_imu_us = -1
-        self._last_vision_us = -1
         self._answered_ms = -1  # the last lockstep frame answered
         self._last_setpoint: mavlink.MAVLink_message | None = None
 
@@ -140,7 +138,8 @@ class MissionComputer:
         """Process one message; returns a lockstep frame time if it is a frame mark."""
         kind = msg.get_type()
         if kind == "ODOMETRY" and msg.get_srcComponent() == mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY:
-            self._vision(msg)
+            if self.localization is not None and msg.get_srcSystem() == self.link.target_system:
+                self.localization.tracker(msg)
             return None
         if kind.startswith("MISSION_") and getattr(msg, "target_component", None) == MISSION_COMPUTER_COMPID:
             self._drawing(msg)
@@ -154,8 +153,8 @@ class MissionComputer:
             self._last_imu_us = msg.time_usec
         self.vehicle.update(msg)
         if kind == "HIGHRES_IMU":
-            if self.localizer is not None:
-                self._localize_imu(msg)
+            if self.localization is not None:
+                self.localization.imu(msg, self.vehicle)
             self.mission.imu(msg.time_usec * 1e-6, msg.yacc)
         elif kind == "COMMAND_ACK":
             self.actions.handle_ack(msg)
@@ -163,38 +162,10 @@ class MissionComputer:
             return msg.time_boot_ms * 1e-3
         return None
 
-    def _vision(self, msg) -> None:
-        if self.localizer is None or msg.get_srcSystem() != self.link.target_system or msg.time_usec <= self._last_vision_us:
-            return
-        self._last_vision_us = msg.time_usec
-        sigma = math.sqrt(msg.pose_covariance[0]) if msg.pose_covariance[0] > 0 else 0.01
-        self.localizer.vision(msg.time_usec * 1e-6, np.array([msg.x, msg.y, msg.z]), sigma, msg.reset_counter)
-        self._vo_yaw_ned = frames.yaw_of_rotmat(frames.quat_wxyz_to_rotmat(msg.q))
-
     def _drawing(self, msg) -> None:
         self.receiver.handle(msg)
         if self.receiver.dots is not None and not self.mission.running and not self.receiver.locked:
             self.mission.load(build_plan(self.receiver.dots, self.mission.estimator.registration_sides))
-
-    def _localize_imu(self, msg) -> None:
-        t = msg.time_usec * 1e-6
-        self.localizer.imu(t, np.array([msg.xacc, msg.yacc, msg.zacc]), self.vehicle.r_ned_from_frd)
-        v = self.vehicle
-        v.position_rho_m = frames.ned_to_rho(self.localizer.position_ned)
-        v.velocity_rho_mps = frames.ned_to_rho(self.localizer.velocity_ned)
-        v.position_time_s = t
-
-    def _send_odometry(self, now_s: float) -> None:
-        """Our pose for the autopilot's position control (PX4: external vision, >= 30 Hz)."""
-        loc = self.localizer
-        if loc.reset_counter is None:
-            return  # nothing tracked yet: the autopilot must see no valid position
-        q = frames.quat_wxyz_of_yaw(self._vo_yaw_ned)
-        var = loc.position_sigma_m() ** 2
-        self.link.send(self.link.mav.odometry_encode(
-            int(round(now_s * 1e6)), mavlink.MAV_FRAME_LOCAL_FRD, mavlink.MAV_FRAME_BODY_FRD,
-            *map(float, loc.position_ned), q, *map(float, loc.velocity_ned), math.nan, math.nan, math.nan,
-            [var] + [0.0] * 20, [math.nan] + [0.0] * 20, loc.reset_counter, mavlink.MAV_ESTIMATOR_TYPE_VIO, 100))
 
     def _command(self, msg) -> None:
         if msg.command == mavlink.MAV_CMD_MISSION_START:
@@ -216,8 +187,9 @@ class MissionComputer:
         if now_s - self._last_heartbeat_vehicle >= HEARTBEAT_S:
             self._last_heartbeat_vehicle = now_s
             self._heartbeat()
-        if self.localizer is not None:
-            self._send_odometry(now_s)
+        odometry = self.localization.odometry(self.link.mav, now_s) if self.localization is not None else None
+        if odometry is not None:
+            self.link.send(odometry)
         self._send_setpoint(now_s, setpoint)  # last: in lockstep it closes the frame
 
     def _send_setpoint(self, now_s: float, sp: Setpoint) -> None:

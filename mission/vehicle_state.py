@@ -57,6 +57,12 @@ class VehicleState:
         elif kind == "HIGHRES_IMU":
             self.time_s = max(self.time_s, msg.time_usec * 1e-6)
 
+    def set_position(self, position_rho_m: np.ndarray, velocity_rho_mps: np.ndarray, time_s: float) -> None:
+        """The mission's own localisation (``use_local_position`` False) sets the position here."""
+        self.position_rho_m = position_rho_m
+        self.velocity_rho_mps = velocity_rho_mps
+        self.position_time_s = time_s
+
     def position_at(self, time_s: float) -> np.ndarray:
         """Position extrapolated with the velocity from the last fix to ``time_s``."""
         dt = min(max(time_s - self.position_time_s, 0.0), 0.1)

@@ -1,0 +1,46 @@
+"""``--localization vo``: the tracker's ODOMETRY (compid 197) and the IMU fused in our EKF
+(:mod:`mission.localizer`); the fused pose is the mission's vehicle position and goes back to the
+autopilot as ODOMETRY (PX4's external vision, >= 30 Hz)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from dotpaint import frames
+from mission.localizer import VioLocalizer
+from mission.vehicle_state import VehicleState
+
+
+class OnboardLocalization:
+    def __init__(self):
+        self.localizer = VioLocalizer()
+        self._yaw_ned = 0.0  # the tracker's heading, passed on (the EKF estimates position only)
+        self._last_vision_us = -1
+
+    def tracker(self, msg: mavlink.MAVLink_message) -> None:
+        if msg.time_usec <= self._last_vision_us:
+            return  # a frame sent again: already seen
+        self._last_vision_us = msg.time_usec
+        sigma = math.sqrt(msg.pose_covariance[0]) if msg.pose_covariance[0] > 0 else 0.01
+        self.localizer.vision(msg.time_usec * 1e-6, np.array([msg.x, msg.y, msg.z]), sigma, msg.reset_counter)
+        self._yaw_ned = frames.yaw_of_rotmat(frames.quat_wxyz_to_rotmat(msg.q))
+
+    def imu(self, msg: mavlink.MAVLink_message, vehicle: VehicleState) -> None:
+        t = msg.time_usec * 1e-6
+        self.localizer.imu(t, np.array([msg.xacc, msg.yacc, msg.zacc]), vehicle.r_ned_from_frd)
+        vehicle.set_position(frames.ned_to_rho(self.localizer.position_ned),
+                             frames.ned_to_rho(self.localizer.velocity_ned), t)
+
+    def odometry(self, mav: mavlink.MAVLink, now_s: float) -> mavlink.MAVLink_message | None:
+        """Our pose for the autopilot; None until the tracker has been heard (no valid position yet)."""
+        loc = self.localizer
+        if loc.reset_counter is None:
+            return None
+        var = loc.position_sigma_m() ** 2
+        return mav.odometry_encode(
+            int(round(now_s * 1e6)), mavlink.MAV_FRAME_LOCAL_FRD, mavlink.MAV_FRAME_BODY_FRD,
+            *map(float, loc.position_ned), frames.quat_wxyz_of_yaw(self._yaw_ned), *map(float, loc.velocity_ned),
+            math.nan, math.nan, math.nan, [var] + [0.0] * 20, [math.nan] + [0.0] * 20, loc.reset_counter,
+            mavlink.MAV_ESTIMATOR_TYPE_VIO, 100)
