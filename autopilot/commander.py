@@ -67,6 +67,19 @@ class Commander:
         self._leg_arrived_s: float | None = None
 
     # -- commands ----------------------------------------------------------
+    def load_mission(self, legs: list[Leg]) -> None:
+        """A new mission (an accepted upload): flown from its first item."""
+        self.mission_legs = legs
+        self.mission_seq = 0
+
+    def set_home(self, position_ned_m: np.ndarray) -> None:
+        self.home_ned = np.array(position_ned_m, float)
+
+    def take_mission_events(self) -> list[tuple[str, int]]:
+        """("reached" | "current", seq) since the last call, for MISSION_ITEM_REACHED / MISSION_CURRENT."""
+        events, self.mission_events = self.mission_events, []
+        return events
+
     def arm(self, now_s: float, arm: bool, force: bool, battery_fraction: float) -> int:
         if arm:
             if self.armed:

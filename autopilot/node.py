@@ -79,8 +79,7 @@ class AutopilotNode:
             self._reply_link.send(msg)
 
     def _mission_changed(self, items: list) -> None:
-        self.commander.mission_legs = mission_exec.legs_from_items(items, self.commander.home_ned)
-        self.commander.mission_seq = 0
+        self.commander.load_mission(mission_exec.legs_from_items(items, self.commander.home_ned))
 
     def status_text(self, severity: int, text: str) -> None:
         for state in self.links:
@@ -128,8 +127,7 @@ class AutopilotNode:
             self.param_service.handle(source.link, msg)
         elif kind.startswith("MISSION_"):
             self._reply_link = source.link
-            self.missions.locked = self.commander.mode == Px4Mode.MISSION
-            self.missions.handle(msg)
+            self.missions.handle(msg, locked=self.commander.mode == Px4Mode.MISSION)
         elif kind == "TIMESYNC" and msg.tc1 == 0:
             source.link.send(source.link.mav.timesync_encode(self.hal.time_us() * 1000, msg.ts1))
         elif kind == "SETUP_SIGNING":
@@ -190,7 +188,7 @@ class AutopilotNode:
         elif cmd == mavlink.MAV_CMD_DO_SET_HOME:
             result = FAILED if self.commander.armed else ACCEPTED
             if result == ACCEPTED and p[0] >= 0.5:
-                self.commander.home_ned = self.pose.position_ned_m.copy()
+                self.commander.set_home(self.pose.position_ned_m)
         else:
             result = UNSUPPORTED
         return result
@@ -238,12 +236,11 @@ class AutopilotNode:
         queue_due(self.links, now_us, self.telemetry.build)
 
     def _mission_progress(self) -> None:
-        for kind, seq in self.commander.mission_events:
+        for kind, seq in self.commander.take_mission_events():
             if kind == "reached":
                 self.send_all(lambda mav, s=seq: mav.mission_item_reached_encode(s))
             else:
                 self.send_all(lambda mav, s=seq: mav.mission_current_encode(s))
-        self.commander.mission_events.clear()
 
     def flush(self) -> None:
         """Send the queued telemetry of every link."""

@@ -40,8 +40,11 @@ class MissionServer:
         self._last_request_s = 0.0
         self._retries = 0
 
-    def handle(self, msg: mavlink.MAVLink_message) -> bool:
-        """Process a mission-protocol message; False if it is not one."""
+    def handle(self, msg: mavlink.MAVLink_message, locked: bool | None = None) -> bool:
+        """Process a mission-protocol message; False if it is not one.  ``locked``: the owner's word
+        on whether the mission is being flown now (uploads and clears are then denied)."""
+        if locked is not None:
+            self.locked = locked
         kind = msg.get_type()
         if getattr(msg, "mission_type", 0) != mavlink.MAV_MISSION_TYPE_MISSION:
             if kind in ("MISSION_COUNT", "MISSION_REQUEST_LIST", "MISSION_CLEAR_ALL"):
@@ -67,6 +70,10 @@ class MissionServer:
         else:
             return kind.startswith("MISSION_")
         return True
+
+    def lock(self) -> None:
+        """The mission is being flown: from now on uploads and clears are denied."""
+        self.locked = True
 
     def poll(self) -> None:
         """Re-request the awaited item, or cancel the upload, on timeout."""

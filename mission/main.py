@@ -122,7 +122,7 @@ class MissionComputer:
                                     send_now=self._send_setpoint)
         self.receiver = DrawingReceiver(self.link.send, self.link.mav)
         if saved is not None:
-            self.receiver.locked = True
+            self.receiver.lock()
             self.mission.resume(saved, 0.0)
         self.stop = False
         self.exit_code = 0
@@ -170,7 +170,8 @@ class MissionComputer:
     def _command(self, msg) -> None:
         if msg.command == mavlink.MAV_CMD_MISSION_START:
             started = self.mission.start(self.vehicle.time_s)  # a repeated start is accepted, not a refusal
-            self.receiver.locked = self.receiver.locked or started
+            if started:
+                self.receiver.lock()
             result = mavlink.MAV_RESULT_ACCEPTED if started else mavlink.MAV_RESULT_DENIED
         else:
             result = mavlink.MAV_RESULT_UNSUPPORTED
