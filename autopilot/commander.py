@@ -6,8 +6,6 @@ vehicle (simulated) seconds so that every timeout scales with lockstep.
 from __future__ import annotations
 
 import enum
-import math
-from dataclasses import dataclass
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -15,8 +13,9 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.control import Setpoint
 from autopilot.hal import PoseSample
 from autopilot.mission_exec import Leg
+from autopilot.offboard import OffboardTarget, parse_target, to_setpoint
 from dotpaint import frames
-from dotpaint.px4 import IGNORE_POSITION, IGNORE_VELOCITY, IGNORE_YAW, IGNORE_YAW_RATE, Px4Mode
+from dotpaint.px4 import Px4Mode
 
 ACCEPTED, DENIED = mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED
 
@@ -33,16 +32,6 @@ class LandedState(enum.IntEnum):
     IN_AIR = 2
     TAKEOFF = 3
     LANDING = 4
-
-
-@dataclass
-class OffboardTarget:
-    time_s: float
-    type_mask: int
-    position_ned_m: np.ndarray
-    velocity_ned_mps: np.ndarray
-    yaw_rad: float
-    yaw_rate_radps: float
 
 
 class Commander:
@@ -152,18 +141,10 @@ class Commander:
 
     def offboard_setpoint(self, now_s: float, frame: int, type_mask: int, pos, vel, yaw: float,
                           yaw_rate: float) -> None:
-        pos, vel = np.array(pos, float), np.array(vel, float)
         here = self._pose.position_ned_m if self._pose is not None else np.zeros(3)
-        pos = np.where(np.isfinite(pos), pos, here)  # NaN: this axis where the vehicle is
-        vel = np.where(np.isfinite(vel), vel, 0.0)
-        yaw = yaw if math.isfinite(yaw) else self._yaw(self._pose)
-        yaw_rate = yaw_rate if math.isfinite(yaw_rate) else 0.0
-        if frame == 8:  # MAV_FRAME_BODY_NED: body-yaw-aligned, origin at the vehicle
-            rot = frames.rot_z(self._yaw(self._pose))
-            pos, vel = rot @ pos + here, rot @ vel
-        elif frame != 1:
-            return  # only LOCAL_NED and BODY_NED are accepted, as PX4
-        self.offboard = OffboardTarget(now_s, type_mask, pos, vel, yaw, yaw_rate)
+        target = parse_target(now_s, frame, type_mask, pos, vel, yaw, yaw_rate, here, self._yaw(self._pose))
+        if target is not None:  # only LOCAL_NED and BODY_NED are accepted, as PX4
+            self.offboard = target
 
     # -- per tick ----------------------------------------------------------
     def step(self, now_s: float, pose: PoseSample) -> Setpoint | None:
@@ -182,7 +163,7 @@ class Commander:
         if self.mode == Px4Mode.TAKEOFF:
             return self._takeoff_step(pose)
         if self.mode == Px4Mode.OFFBOARD:
-            return self._offboard_step()
+            return to_setpoint(self.offboard)
         if self.mode == Px4Mode.LAND:
             return self._land_step(pose)
         if self.mode == Px4Mode.RTL:
@@ -248,16 +229,6 @@ class Commander:
         if abs(pose.position_ned_m[2] - self.hold_ned[2]) < 0.1:
             self.mode = Px4Mode.LOITER
         return Setpoint(position_ned_m=self.hold_ned, yaw_rad=self.hold_yaw_rad)
-
-    def _offboard_step(self) -> Setpoint:
-        t = self.offboard
-        mask = t.type_mask
-        return Setpoint(
-            position_ned_m=None if mask & IGNORE_POSITION == IGNORE_POSITION else t.position_ned_m,
-            velocity_ned_mps=None if mask & IGNORE_VELOCITY == IGNORE_VELOCITY else t.velocity_ned_mps,
-            yaw_rad=None if mask & IGNORE_YAW else t.yaw_rad,
-            yaw_rate_radps=0.0 if mask & IGNORE_YAW_RATE else t.yaw_rate_radps,
-        )
 
     def _land_step(self, pose: PoseSample) -> Setpoint:
         alt = self.home_ned[2] - pose.position_ned_m[2]
