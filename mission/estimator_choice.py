@@ -2,7 +2,8 @@
 from __future__ import annotations
 
 from dotpaint.scenario import WALL_MODELS
-from mission import segments
+from mission.segments_best import BestSegmentsEstimator
+from mission.segments_paper import PaperSegmentsEstimator
 from mission.estimators import NoEstimator, PaperEstimator, RigidEstimate, WallEstimator, WallPlaneEstimator
 
 ESTIMATORS = ("none", "paper", "best")
@@ -20,5 +21,5 @@ def make_estimator(name: str, initial: RigidEstimate, wall_model: str = "flat", 
     if wall_model == "flat":
         return {"paper": PaperEstimator, "best": WallPlaneEstimator}[name](initial)
     if name == "paper":
-        return segments.PaperSegmentsEstimator(initial, projection, pad_reach_m)
-    return segments.BestSegmentsEstimator(initial, projection, pad_reach_m, contact_sigma_m)
+        return PaperSegmentsEstimator(initial, projection, pad_reach_m)
+    return BestSegmentsEstimator(initial, projection, pad_reach_m, contact_sigma_m)

@@ -10,7 +10,7 @@ from dotpaint.wall import WallGeometry, random_wall
 from mission.estimator_choice import make_estimator
 from mission.estimators import RigidEstimate
 from mission.plan import build_plan
-from mission.segments import PaperSegmentsEstimator
+from mission.segments_paper import PaperSegmentsEstimator
 
 pytestmark = pytest.mark.xdist_group("test_segments")  # its module fixture runs once, on one worker
 
