@@ -6,7 +6,8 @@ in the paper) with the yaw reference, approach along d_i under velocity
 control until the IMU contact detector fires, record
 the contact point (the localisation's position of the drone then), update
 the wall estimate, go back to Q_i, continue.  Everything reaches the vehicle
-as standard MAVLink (arm, NAV_TAKEOFF, DO_SET_MODE offboard, setpoints, RTL).
+as standard MAVLink (arm, NAV_TAKEOFF, DO_SET_MODE offboard, setpoints, RTL); the sortie around the
+dots (take-off, take-over, failsafes, battery returns) is :mod:`mission.sortie`.
 """
 from __future__ import annotations
 
@@ -14,21 +15,20 @@ import math
 from typing import Callable
 
 import numpy as np
-from pymavlink.dialects.v20 import common as mavlink
 
 from dotpaint import bus
-from dotpaint.px4 import Px4Mode
-from mission.actions import Outcome, VehicleActions
+from mission.actions import VehicleActions
 from mission.contact import ContactDetector
 from mission.estimators import RigidEstimate, WallEstimator
 from mission.approach import approach_velocity, replay_journal, waiting_point
 from mission.journal import Journal, JournalState
 from mission.painter_types import Phase, PainterConfig, Setpoint
 from mission.plan import PlannedDot
-from mission.vehicle_state import LANDED_IN_AIR, LANDED_ON_GROUND, VehicleState, yaw_error_rad
+from mission.sortie import SortieLifecycle
+from mission.vehicle_state import VehicleState, yaw_error_rad
 
 
-class PaintMission:
+class PaintMission(SortieLifecycle):
     """Decides, each tick, what the vehicle does next; every path back into painting starts at the
     first unpainted dot (a dot's painted state is journaled at its contact), so no dot is painted twice."""
 
@@ -124,98 +124,6 @@ class PaintMission:
             handler(now_s)
         return self._setpoint()
 
-    def _tick_configure(self, now_s: float) -> None:
-        """Ask for the telemetry rates contact detection needs (refusal is tolerated), then take charge."""
-        if self.actions.current is not None and self.actions.current.outcome == Outcome.PENDING:
-            return
-        requests = [(mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, self.config.imu_interval_us),
-                    (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, self.config.position_interval_us)]
-        if self._config_step < len(requests):
-            self.actions.set_interval(now_s, *requests[self._config_step])
-            self._config_step += 1
-        else:
-            self._take_charge(now_s)
-
-    def _take_charge(self, now_s: float) -> None:
-        """Decide from the vehicle's observed state (a new mission, or a restart in any phase)."""
-        v = self.vehicle
-        if not v.heartbeat_seen or v.landed_state == 0 or not v.battery_seen:
-            return  # armed? flying? charged? not known yet
-        remaining = self._first_unpainted() < len(self.plan)
-        if v.armed and v.mode == Px4Mode.TAKEOFF:
-            self._enter(Phase.TAKEOFF, now_s)  # climbing (or about to): this sortie is journaled already
-            self.actions.takeoff(now_s)  # already so: done without a command
-        elif v.armed and v.landed_state == LANDED_IN_AIR:
-            if v.mode in (Px4Mode.RTL, Px4Mode.LAND):
-                self._go_home(now_s, Phase.SORTIE_END if remaining else Phase.RETURN)
-            else:
-                self._take_over(now_s)
-        elif v.armed:
-            if remaining and v.battery_fraction >= self.config.return_battery_fraction:
-                self._take_off(now_s)
-            else:
-                self._go_home(now_s, Phase.SORTIE_END if remaining else Phase.RETURN)
-        elif not remaining:
-            self._enter(Phase.COMPLETE, now_s)
-        elif v.battery_fraction < self.config.return_battery_fraction:
-            self._enter(Phase.SWAP, now_s)
-        else:
-            self._arm(now_s)
-
-    def _arm(self, now_s: float) -> None:
-        self._enter(Phase.ARM, now_s)
-        self.actions.arm(now_s)
-
-    def _tick_arm(self, now_s: float) -> None:
-        outcome = self.actions.outcome("arming")
-        if outcome == Outcome.DONE:
-            self._take_off(now_s)
-        elif outcome is not None and outcome != Outcome.PENDING:
-            self.fail(now_s, self.actions.current.describe())
-
-    def _take_off(self, now_s: float) -> None:
-        """A take-off from the pad: a new sortie (a new odometry frame), journaled before the
-        command; unless the current sortie has no contact yet (a restart between the journal line
-        and the take-off), which it then continues."""
-        if self.sortie == 0 or any(s.painted and s.sortie == self.sortie for s in self.states):
-            if self.odometry_resets and self.sortie > 0:
-                self.estimator.new_frame()  # the tracker re-initialised at this arming: a new R_rho
-            self.sortie += 1
-            if self.journal is not None:
-                self.journal.write_sortie(self.sortie)
-        self._enter(Phase.TAKEOFF, now_s)
-        self.actions.takeoff(now_s)
-
-    def _tick_takeoff(self, now_s: float) -> None:
-        outcome = self.actions.outcome("takeoff")
-        v = self.vehicle
-        if outcome in (Outcome.REFUSED, Outcome.NO_ANSWER):
-            self.fail(now_s, self.actions.current.describe())
-        elif outcome == Outcome.DONE and v.landed_state == LANDED_IN_AIR and v.mode == Px4Mode.LOITER:
-            self._take_over(now_s, back_off=False)
-
-    def _take_over(self, now_s: float, back_off: bool = True) -> None:
-        """Hold here and switch to OFFBOARD; after an interruption or a restart the hold point is
-        backed off from the wall along the next dot's approach (the pad may be at the wall)."""
-        back = self.estimator.approach_direction_rho(self._ref()) if back_off else np.zeros(3)
-        self._hold = self.vehicle.position_rho_m - self.config.retreat_distance_m * back
-        self._hold_psi_rad = self.vehicle.psi_rad
-        self._backing_off = back_off
-        self.actions.clear()
-        self._enter(Phase.OFFBOARD, now_s)
-
-    def _tick_offboard(self, now_s: float) -> None:
-        outcome = self.actions.outcome("offboard")
-        if outcome is None:
-            if now_s - self._since_s > 0.3:  # setpoints must stream before the switch
-                self.actions.offboard(now_s)
-        elif outcome == Outcome.DONE and self._backing_off:
-            self._enter(Phase.RETREAT, now_s)  # to the hold point, then the next dot
-        elif outcome == Outcome.DONE:
-            self._next_dot(now_s)
-        elif outcome != Outcome.PENDING:
-            self.fail(now_s, self.actions.current.describe())
-
     def _tick_goto(self, now_s: float) -> None:
         if self._interrupted(now_s):
             return
@@ -237,44 +145,6 @@ class PaintMission:
             return
         if np.linalg.norm(self.vehicle.position_rho_m - self._hold) < 0.1:
             self._next_dot(now_s)
-
-    def _go_home(self, now_s: float, phase: Phase) -> None:
-        self._enter(phase, now_s)
-        self.actions.return_home(now_s)
-
-    def _tick_sortie_end(self, now_s: float) -> None:
-        v = self.vehicle
-        if self.actions.outcome("return to launch") in (Outcome.REFUSED, Outcome.NO_ANSWER):
-            self.fail(now_s, self.actions.current.describe())
-        elif not v.armed and v.landed_state == LANDED_ON_GROUND and now_s - self._since_s > 1.0:
-            self._enter(Phase.SWAP, now_s)
-
-    def _tick_swap(self, now_s: float) -> None:
-        if now_s - self._since_s > self.config.swap_timeout_s:
-            self.fail(now_s, f"no fresh battery after {self.config.swap_timeout_s:.0f} s on the ground")
-        elif self.vehicle.battery_fraction >= self.config.full_battery_fraction:
-            self._arm(now_s)
-
-    def _interrupted(self, now_s: float) -> bool:
-        """The autopilot left OFFBOARD by itself (battery failsafe, setpoint loss): follow it."""
-        mode = self.vehicle.mode
-        if mode == Px4Mode.OFFBOARD or now_s - self._since_s < 1.0:
-            return False
-        self.detector.disarm()
-        if mode in (Px4Mode.RTL, Px4Mode.LAND):
-            self.message = f"autopilot {mode.name} during dot {self.current}: resuming after a battery swap"
-            self._go_home(now_s, Phase.SORTIE_END)
-        else:
-            self.message = f"autopilot {mode.name if mode else 'left OFFBOARD'} during dot {self.current}: taking over"
-            self._take_over(now_s)
-        return True
-
-    def _tick_return(self, now_s: float) -> None:
-        v = self.vehicle
-        if self.actions.outcome("return to launch") in (Outcome.REFUSED, Outcome.NO_ANSWER):
-            self.fail(now_s, self.actions.current.describe())
-        elif not v.armed and v.landed_state == LANDED_ON_GROUND:
-            self._enter(Phase.COMPLETE, now_s)
 
     # -- helpers -------------------------------------------------------------
     def _ref(self) -> np.ndarray:
