@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
+from dotpaint.airframe import PAD_DIAMETER_M
 from dotpaint.drawing import Dot
 from dotpaint.mission_items import MAX_ITEMS
 from dotpaint.wall import HEIGHT_M, MAX_ANGLE_DEG, WallGeometry
 
-PAD_DIAMETER_M = 0.04  # the paint pad's mark (sim_bridge.world.PAD_RADIUS_M x 2): closer dots overlap
 EDGE_MARGIN_M = 0.5  # room at each end of the wall for a registration dot (0.25 m out) and the drone's half span
 MIN_DOT_HEIGHT_M = 0.3  # lower, the rotors reach the floor's ground effect and the landing detector
 MAX_DOT_HEIGHT_M = HEIGHT_M - 0.3  # the pad stays on the wall, not over its top edge

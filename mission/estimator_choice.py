@@ -1,6 +1,7 @@
 """Choosing an estimator by name and by what the operator knows of the wall."""
 from __future__ import annotations
 
+from dotpaint.airframe import PAD_REACH_M
 from dotpaint.scenario import WALL_MODELS
 from mission.segments_best import BestSegmentsEstimator
 from mission.segments_paper import PaperSegmentsEstimator
@@ -10,7 +11,7 @@ ESTIMATORS = ("none", "paper", "best")
 
 
 def make_estimator(name: str, initial: RigidEstimate, wall_model: str = "flat", projection: str = "viewer",
-                   pad_reach_m: float = 0.30, contact_sigma_m: float = 0.002) -> WallEstimator:
+                   pad_reach_m: float = PAD_REACH_M, contact_sigma_m: float = 0.002) -> WallEstimator:
     """``wall_model`` is what the operator knows: a flat wall (section 4) or several flat
     segments of unknown angles (section 5, :mod:`mission.segments`)."""
     if name not in ESTIMATORS or wall_model not in WALL_MODELS:

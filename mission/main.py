@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import zenoh
 
-from dotpaint import bus, frames
+from dotpaint import airframe, bus, frames
 from dotpaint.lifecycle import stop_on_signals
 from dotpaint.mavlink_udp import PortInUse, read_key_file
 from dotpaint.ports import Port, check_free
@@ -63,10 +63,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="what the operator knows: a flat wall, or flat segments of unknown number and angles")
     p.add_argument("--projection", default="viewer", choices=PROJECTIONS,
                    help="desired dot positions on a segmented wall: viewer (paper eq. 15) or fresco (unrolled)")
-    p.add_argument("--pad-reach", type=float, default=0.30,
+    p.add_argument("--pad-reach", type=float, default=airframe.PAD_REACH_M,
                    help="distance from the centre of gravity to the pad's touching surface along +y_b, m")
     p.add_argument("--nominal-distance", type=float, default=1.1, help="d: operator told to stand d m from O_w")
-    p.add_argument("--home-height", type=float, default=0.04, help="height of the drone's CoG on the home pad, m")
+    p.add_argument("--home-height", type=float, default=airframe.HOME_HEIGHT_M, help="height of the drone's CoG on the home pad, m")
     p.add_argument("--standoff", type=float, default=PainterConfig.standoff_m, help="Delta, m")
     p.add_argument("--approach-speed", type=float, default=PainterConfig.approach_speed_mps, help="m/s")
     p.add_argument("--lockstep", action="store_true", help="tick on the simulator's frame marks")

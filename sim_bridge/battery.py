@@ -25,6 +25,10 @@ class Battery:
         self.consumed_mah = 0.0
         self.current_a = 0.0
 
+    def set_remaining(self, fraction: float) -> None:
+        """Start with a partly used pack (``dotpaint sim --battery-start``)."""
+        self.consumed_mah = (1.0 - fraction) * self.params.capacity_mah
+
     def remaining_fraction(self) -> float:
         return max(0.0, 1.0 - self.consumed_mah / self.params.capacity_mah)
 

@@ -60,7 +60,7 @@ class SimRunner:
         api_config = next(link for link in args.links if link.name == "api")
         self.tracker = (TrackerLink(VoParams.from_section(args.world.section("vo")), np.random.default_rng([args.seed, 1]),
                                     api_config.signing_key) if vo_mode else None)
-        self.vehicle.battery.consumed_mah = (1.0 - args.battery_start) * args.battery_capacity
+        self.vehicle.battery.set_remaining(args.battery_start)
         tlog = None
         if args.tlog is not None:
             args.tlog.parent.mkdir(parents=True, exist_ok=True)

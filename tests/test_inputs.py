@@ -96,9 +96,12 @@ def test_a_port_in_use_is_refused_naming_it(tmp_path, owner, instance):
         assert sim.returncode == 2 and f"{port.number}" in sim.stderr and "in use" in sim.stderr
 
 
-def test_pad_spacing_constant_matches_the_airframe():
-    from sim_bridge.world import PAD_RADIUS_M
-    assert PAD_DIAMETER_M == pytest.approx(2 * PAD_RADIUS_M)
+def test_nominal_airframe_matches_the_simulated_one():
+    from dotpaint import airframe
+    from sim_bridge import world
+    assert PAD_DIAMETER_M == airframe.PAD_DIAMETER_M == pytest.approx(2 * world.PAD_RADIUS_M)
+    assert airframe.PAD_REACH_M == pytest.approx(world.PAD_OFFSET_Y_M + world.PAD_RADIUS_M)
+    assert airframe.HOME_HEIGHT_M == pytest.approx(world.start_height_m(), abs=0.005)
 
 
 def test_instance_shifts_every_port_in_every_command():
