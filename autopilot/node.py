@@ -20,6 +20,7 @@ from autopilot.commander import ACCEPTED, DENIED, Commander
 from autopilot.control import MulticopterController
 from autopilot.hal import AirframeParams, VehicleHal
 from autopilot.link import LinkConfig, TlogWriter, UdpLink
+from autopilot.airframe import NOMINAL_AIRFRAME
 from autopilot.failsafe import BatteryFailsafe
 from autopilot.param_service import ParamService
 from autopilot.params import ParamStore
@@ -33,9 +34,9 @@ IDLE_MOTOR_FRACTION = 0.05
 FORCE_MAGIC = 21196
 
 class AutopilotNode:
-    def __init__(self, hal: VehicleHal, airframe: AirframeParams, links: list[LinkConfig],
-                 params: ParamStore | None = None, tlog: TlogWriter | None = None,
-                 vision: VisionPositionSource | None = None):
+    def __init__(self, hal: VehicleHal, links: list[LinkConfig], params: ParamStore | None = None,
+                 tlog: TlogWriter | None = None, vision: VisionPositionSource | None = None,
+                 airframe: AirframeParams = NOMINAL_AIRFRAME):
         """``vision``: take position from external vision (ODOMETRY / VISION_POSITION_ESTIMATE)
         instead of the HAL's pose; then the HAL's pose is never read."""
         self.hal = hal

@@ -67,7 +67,7 @@ class SimRunner:
             start_us = int(time.time() * 1e6)  # the log's timeline: wall clock at start + simulated time
             tlog = TlogWriter(open(args.tlog, "wb"), lambda: start_us + self.vehicle.time_us())
         params = ParamStore(args.state_dir / "params.json")
-        self.node = AutopilotNode(self.vehicle, world.AIRFRAME, args.links, params, tlog,
+        self.node = AutopilotNode(self.vehicle, args.links, params, tlog,
                                   VisionPositionSource() if vo_mode else None)
         self.api_state = self.node.link_state("api")
         self.api = self.api_state.link

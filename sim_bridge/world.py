@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from autopilot.hal import AirframeParams
 from dotpaint.wall import HEIGHT_M as WALL_HEIGHT, WallGeometry
 
 # AR.Drone 2.0 (indoor hull) class airframe.
@@ -28,15 +27,6 @@ PAD_RADIUS_M = 0.02
 PAD_SOLREF_TIMECONST_S = 0.03
 WALL_THICKNESS_M = 0.2
 PHYSICS_DT_S = 0.002
-
-AIRFRAME = AirframeParams(
-    mass_kg=DRONE_MASS_KG,
-    arm_length_m=ARM_LENGTH_M,
-    max_thrust_per_motor_n=MAX_THRUST_PER_MOTOR_N,
-    yaw_torque_per_thrust_m=YAW_TORQUE_PER_THRUST_M,
-    inertia_kgm2=INERTIA_KGM2,
-)
-
 
 def start_height_m() -> float:
     """Height of the centre of gravity when resting on the home pad."""

@@ -102,6 +102,10 @@ def test_nominal_airframe_matches_the_simulated_one():
     assert PAD_DIAMETER_M == airframe.PAD_DIAMETER_M == pytest.approx(2 * world.PAD_RADIUS_M)
     assert airframe.PAD_REACH_M == pytest.approx(world.PAD_OFFSET_Y_M + world.PAD_RADIUS_M)
     assert airframe.HOME_HEIGHT_M == pytest.approx(world.start_height_m(), abs=0.005)
+    from autopilot.airframe import NOMINAL_AIRFRAME as nominal
+    assert (nominal.mass_kg, nominal.arm_length_m, nominal.max_thrust_per_motor_n, nominal.yaw_torque_per_thrust_m,
+            nominal.inertia_kgm2) == (world.DRONE_MASS_KG, world.ARM_LENGTH_M, world.MAX_THRUST_PER_MOTOR_N,
+                                      world.YAW_TORQUE_PER_THRUST_M, world.INERTIA_KGM2)
 
 
 def test_instance_shifts_every_port_in_every_command():

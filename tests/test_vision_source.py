@@ -5,7 +5,6 @@ from autopilot.hal import BatterySample, ImuSample
 from autopilot.link import LinkConfig
 from autopilot.node import AutopilotNode
 from autopilot.vision_source import VisionPositionSource
-from sim_bridge import world
 
 
 class NoPoseHal:
@@ -31,7 +30,7 @@ class NoPoseHal:
 
 def test_node_on_vision_runs_without_the_hal_pose():
     hal = NoPoseHal()
-    node = AutopilotNode(hal, world.AIRFRAME, [LinkConfig("api", 0, 9)], vision=VisionPositionSource())
+    node = AutopilotNode(hal, [LinkConfig("api", 0, 9)], vision=VisionPositionSource())
     try:
         for k in range(100):
             hal.t_us = k * 4000
