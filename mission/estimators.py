@@ -61,7 +61,7 @@ def fit_rigid_2d(contacts_rho: np.ndarray, refs_w: np.ndarray, weights: np.ndarr
     v = vt.T
     d = np.diag([1.0, np.linalg.det(v @ u.T)])
     r = v @ d @ u.T  # eq. 9
-    gamma = math.atan2(r[1, 0], r[0, 0])
+    gamma = frames.yaw_of_rotmat(r)  # the rotation's angle, counter-clockwise
     delta = y_bar - r @ x_bar  # eq. 10
     return delta, gamma
 
