@@ -34,3 +34,20 @@ def test_package_imports_follow_the_rules(package):
         assert ours <= ALLOWED[package], f"{path.relative_to(ROOT)} imports {sorted(ours - ALLOWED[package])}"
         bad = roots & FORBIDDEN_THIRD_PARTY.get(package, set())
         assert not bad, f"{path.relative_to(ROOT)} imports {sorted(bad)}"
+
+
+# Frame conversions and shared constants have one home (dotpaint/frames.py, dotpaint/airframe.py):
+# the tell-tale spellings of a yaw extraction, a heading rotation or gravity appear nowhere else.
+ONE_HOME = {r"atan2\(r\[1, 0\], r\[0, 0\]\)": "dotpaint/frames.py", r"9\.8066?5?\b": "dotpaint/frames.py",
+            r"\[\[c, -s, 0\.0\], \[s, c, 0\.0\]": "dotpaint/frames.py", r"pad_reach_m: float = 0\.3": None}
+
+
+@pytest.mark.parametrize("pattern", sorted(ONE_HOME))
+def test_conversions_and_constants_have_one_home(pattern):
+    import re
+    home = ONE_HOME[pattern]
+    for package in ("autopilot", "mission", "sim_bridge", "dotpaint", "tools"):
+        for path in (ROOT / package).rglob("*.py"):
+            rel = str(path.relative_to(ROOT))
+            if rel != home:
+                assert not re.search(pattern, path.read_text()), f"{rel} spells out {pattern!r}: use {home or 'dotpaint'}"
