@@ -8,7 +8,7 @@ the file, section and key named.
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 
@@ -23,23 +23,82 @@ class ScenarioError(ValueError):
 
 
 @dataclass(frozen=True)
+class WorldSection:
+    walls: bool  # false: no wall (the "open" scenario)
+
+
+@dataclass(frozen=True)
+class WallSection:
+    segment_widths_m: list[float]
+    segment_angles_deg: list[float]
+    model: str  # what the operator tells the mission computer: flat | segments
+    projection: str  # viewer | fresco
+
+
+@dataclass(frozen=True)
+class PlacementSection:
+    gamma_deg: float
+    delta_x_m: float
+    delta_y_m: float
+
+
+@dataclass(frozen=True)
+class BatterySection:
+    capacity_mah: float
+    swap_time_s: float
+    placement_scatter_m: float
+
+
+@dataclass(frozen=True)
+class ImuSection:
+    accel_noise_mps2: float
+    accel_bias_mps2: float
+    gyro_noise_radps: float
+    gyro_bias_radps: float
+
+
+@dataclass(frozen=True)
+class VoSection:
+    rate_hz: float
+    latency_s: float
+    noise_m: float
+    noise_yaw_deg: float
+    drift_m_per_sqrt_s: float
+    drift_yaw_deg_per_sqrt_s: float
+    scale_sigma: float
+    loss_rate_per_s: float
+    loss_min_s: float
+    loss_max_s: float
+
+
+SECTIONS = {"world": WorldSection, "wall": WallSection, "placement": PlacementSection, "battery": BatterySection,
+            "imu": ImuSection, "vo": VoSection}
+
+
+@dataclass(frozen=True)
 class Scenario:
+    """Every world parameter, typed, one frozen dataclass per section of the file."""
+
     name: str
-    values: dict[str, dict[str, float | bool | str | list]]  # section -> key -> value
-    source: str = "flat.toml"  # the file the values were read from, for error messages
+    source: str  # the file the values were read from, for error messages
+    world: WorldSection
+    wall: WallSection
+    placement: PlacementSection
+    battery: BatterySection
+    imu: ImuSection
+    vo: VoSection
 
-    def section(self, name: str) -> dict[str, float | bool]:
-        return dict(self.values[name])
-
-    def get(self, section: str, key: str):
-        return self.values[section][key]
-
-    def wall(self) -> WallGeometry:
-        w = self.values["wall"]
+    def wall_geometry(self) -> WallGeometry:
         try:
-            return WallGeometry.from_lists(w["segment_widths_m"], w["segment_angles_deg"])
+            return WallGeometry.from_lists(self.wall.segment_widths_m, self.wall.segment_angles_deg)
         except ValueError as exc:
             raise ScenarioError(f"{self.source}: [wall] {exc}") from None
+
+    def overridden(self, section: str, **values) -> "Scenario":
+        """The scenario with command-line values over the file's (None: the file's); the one place
+        options meet the file."""
+        given = {key: value for key, value in values.items() if value is not None}
+        return replace(self, **{section: replace(getattr(self, section), **given)}) if given else self
 
 
 def _check_value(path: Path, section: str, key: str, value, expected: type):
@@ -74,7 +133,7 @@ def _read(path: Path) -> dict:
 def load_scenario(spec: str) -> Scenario:
     base = _read(_builtin_path("flat"))
     if spec == "flat":
-        return Scenario("flat", base)
+        return _typed("flat", "flat.toml", base)
     path = _builtin_path(spec) if spec in BUILTIN else Path(spec)
     override = _read(path)
     merged = {section: dict(keys) for section, keys in base.items()}
@@ -85,6 +144,10 @@ def load_scenario(spec: str) -> Scenario:
             if key not in base[section]:
                 raise ScenarioError(f"{path}: [{section}] {key}: unknown key")
             merged[section][key] = _check_value(path, section, key, value, type(base[section][key]))
-    scenario = Scenario(spec if spec in BUILTIN else path.stem, merged, str(path))
-    scenario.wall()  # refuse a bad wall before anything starts
+    scenario = _typed(spec if spec in BUILTIN else path.stem, str(path), merged)
+    scenario.wall_geometry()  # refuse a bad wall before anything starts
     return scenario
+
+
+def _typed(name: str, source: str, values: dict) -> Scenario:
+    return Scenario(name, source, **{section: cls(**values[section]) for section, cls in SECTIONS.items()})

@@ -50,18 +50,15 @@ def parse_args(argv: list[str] | None = None, description: str = "") -> argparse
                         "drone is disarmed on the home pad; < 0: never (overrides the scenario)")
     args = p.parse_args(argv)
     try:
-        args.world = load_scenario(args.scenario)
+        args.world = (load_scenario(args.scenario)
+                      .overridden("placement", gamma_deg=args.gamma, delta_x_m=args.delta_x, delta_y_m=args.delta_y)
+                      .overridden("battery", capacity_mah=args.battery_capacity, swap_time_s=args.swap_time,
+                                  placement_scatter_m=args.placement_scatter))
     except ScenarioError as exc:
         p.error(str(exc))
-    for attr, section, key in (("gamma", "placement", "gamma_deg"), ("delta_x", "placement", "delta_x_m"),
-                               ("delta_y", "placement", "delta_y_m"), ("battery_capacity", "battery", "capacity_mah"),
-                               ("swap_time", "battery", "swap_time_s"),
-                               ("placement_scatter", "battery", "placement_scatter_m")):
-        if getattr(args, attr) is None:
-            setattr(args, attr, args.world.get(section, key))
     if args.speed <= 0:
         p.error("--speed must be > 0")
-    if args.battery_capacity <= 0 or not 0.0 <= args.battery_start <= 1.0:
+    if args.world.battery.capacity_mah <= 0 or not 0.0 <= args.battery_start <= 1.0:
         p.error("--battery-capacity must be > 0 and --battery-start within 0..1")
     if args.zenoh_port is None:
         args.zenoh_port = bus.zenoh_ports(args.instance)[1]

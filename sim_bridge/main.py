@@ -50,15 +50,17 @@ LOCKSTEP_RESEND_S = 0.01  # an overdue answer: the frame (or its answer) was los
 
 class SimRunner:
     def __init__(self, args: argparse.Namespace, session: zenoh.Session):
-        placement = world.Placement(args.delta_x, args.delta_y, math.radians(args.gamma))
+        scenario = args.world
+        p = scenario.placement
+        placement = world.Placement(p.delta_x_m, p.delta_y_m, math.radians(p.gamma_deg))
         self.args = args
-        battery = BatteryParams(capacity_mah=args.battery_capacity)
+        battery = BatteryParams(capacity_mah=scenario.battery.capacity_mah)
         vo_mode = args.localization == "vo"
-        wall = args.world.wall() if args.world.get("world", "walls") else None
+        wall = scenario.wall_geometry() if scenario.world.walls else None
         self.vehicle = SimVehicle(placement, seed=args.seed, battery=battery, wall=wall, ground_truth_source=not vo_mode,
-                                  imu_noise=ImuNoise.from_section(args.world.section("imu")))
+                                  imu_noise=ImuNoise.from_section(scenario.imu))
         api_config = next(link for link in args.links if link.name == "api")
-        self.tracker = (TrackerLink(VoParams.from_section(args.world.section("vo")), np.random.default_rng([args.seed, 1]),
+        self.tracker = (TrackerLink(VoParams.from_section(scenario.vo), np.random.default_rng([args.seed, 1]),
                                     api_config.signing_key) if vo_mode else None)
         self.vehicle.battery.set_remaining(args.battery_start)
         tlog = None
@@ -71,7 +73,7 @@ class SimRunner:
                                   VisionPositionSource() if vo_mode else None)
         self.api_state = self.node.link_state("api")
         self.api = self.api_state.link
-        self.crew = GroundCrew(self.vehicle, args.swap_time, args.placement_scatter, np.random.default_rng([args.seed, 2]),
+        self.crew = GroundCrew(self.vehicle, scenario.battery.swap_time_s, scenario.battery.placement_scatter_m, np.random.default_rng([args.seed, 2]),
                                self.node.status_text)
         self.session = session
         self.stop = False

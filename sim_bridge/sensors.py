@@ -5,6 +5,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dotpaint.scenario import ImuSection
+
 
 @dataclass(frozen=True)
 class ImuNoise:
@@ -16,8 +18,8 @@ class ImuNoise:
     gyro_bias_radps: float
 
     @classmethod
-    def from_section(cls, imu: dict) -> "ImuNoise":
-        return cls(**imu)
+    def from_section(cls, imu: ImuSection) -> "ImuNoise":
+        return cls(imu.accel_noise_mps2, imu.accel_bias_mps2, imu.gyro_noise_radps, imu.gyro_bias_radps)
 
 
 class ImuModel:

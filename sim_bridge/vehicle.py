@@ -36,7 +36,7 @@ class SimVehicle:
         self.data = mujoco.MjData(self.model)
         mujoco.mj_forward(self.model, self.data)
         self.rng = np.random.default_rng(seed)
-        self.imu_model = ImuModel(imu_noise or ImuNoise.from_section(load_scenario("flat").section("imu")), self.rng)
+        self.imu_model = ImuModel(imu_noise or ImuNoise.from_section(load_scenario("flat").imu), self.rng)
         self.battery = Battery(battery)
         self.paint = PaintRecorder()
         self._pad = self.model.geom("pad").id

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dotpaint import frames
+from dotpaint.scenario import VoSection
 
 
 @dataclass(frozen=True)
@@ -41,10 +42,10 @@ class VoParams:
     loss_duration_s: tuple[float, float]
 
     @classmethod
-    def from_section(cls, vo: dict) -> "VoParams":
-        return cls(vo["rate_hz"], vo["latency_s"], vo["noise_m"], math.radians(vo["noise_yaw_deg"]),
-                   vo["drift_m_per_sqrt_s"], math.radians(vo["drift_yaw_deg_per_sqrt_s"]), vo["scale_sigma"],
-                   vo["loss_rate_per_s"], (vo["loss_min_s"], vo["loss_max_s"]))
+    def from_section(cls, vo: VoSection) -> "VoParams":
+        return cls(vo.rate_hz, vo.latency_s, vo.noise_m, math.radians(vo.noise_yaw_deg), vo.drift_m_per_sqrt_s,
+                   math.radians(vo.drift_yaw_deg_per_sqrt_s), vo.scale_sigma, vo.loss_rate_per_s,
+                   (vo.loss_min_s, vo.loss_max_s))
 
 
 @dataclass

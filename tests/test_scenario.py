@@ -5,25 +5,41 @@ from dotpaint.scenario import ScenarioError, load_scenario
 
 def test_builtin_flat_documents_every_parameter():
     s = load_scenario("flat")
-    assert s.get("placement", "delta_y_m") == -1.1 and s.get("world", "walls") is True
-    assert {"rate_hz", "latency_s", "drift_m_per_sqrt_s", "scale_sigma", "loss_rate_per_s"} <= set(s.section("vo"))
-    assert load_scenario("open").get("world", "walls") is False
+    assert s.placement.delta_y_m == -1.1 and s.world.walls is True
+    assert load_scenario("open").world.walls is False
+
+
+def test_every_key_of_the_file_is_a_typed_field():
+    import tomllib
+    from dataclasses import fields
+    from dotpaint.scenario import SECTIONS, _builtin_path
+    with open(_builtin_path("flat"), "rb") as f:
+        document = tomllib.load(f)
+    assert set(document) == set(SECTIONS)
+    for section, cls in SECTIONS.items():
+        assert set(document[section]) == {f.name for f in fields(cls)}, section
+
+
+def test_options_override_the_file_in_one_place():
+    s = load_scenario("flat").overridden("placement", gamma_deg=-5.0, delta_x_m=None)
+    assert (s.placement.gamma_deg, s.placement.delta_x_m) == (-5.0, 0.0)
+    assert load_scenario("flat").placement.gamma_deg == 10.0  # frozen: the file's scenario is unchanged
 
 
 def test_the_papers_three_segment_walls_ship_as_named_scenarios():
     for name, angles in (("wall3-m10-0-p10", [-10, 0, 10]), ("wall3-m15-0-p15", [-15, 0, 15]),
                          ("wall3-p10-0-p10", [10, 0, 10]), ("wall3-m10-0-m10", [-10, 0, -10])):
         s = load_scenario(name)
-        assert [seg.angle_deg for seg in s.wall().segments] == angles
-        assert s.get("wall", "model") == "segments" and s.get("placement", "gamma_deg") == 0.0
+        assert [seg.angle_deg for seg in s.wall_geometry().segments] == angles
+        assert s.wall.model == "segments" and s.placement.gamma_deg == 0.0
 
 
 def test_a_user_file_changes_only_what_it_names(tmp_path):
     path = tmp_path / "mine.toml"
     path.write_text("[placement]\ngamma_deg = -15\n[vo]\ndrift_m_per_sqrt_s = 0.001\n")
     s = load_scenario(str(path))
-    assert s.get("placement", "gamma_deg") == -15.0 and s.get("vo", "drift_m_per_sqrt_s") == 0.001
-    assert s.get("vo", "rate_hz") == 30.0 and s.name == "mine"
+    assert s.placement.gamma_deg == -15.0 and s.vo.drift_m_per_sqrt_s == 0.001
+    assert s.vo.rate_hz == 30.0 and s.name == "mine"
 
 
 @pytest.mark.parametrize("text, message", [

@@ -67,7 +67,7 @@ def drawing():
 @pytest.mark.parametrize("name", ["wall3-m10-0-p10", "wall3-m15-0-p15", "wall3-p10-0-p10", "wall3-m10-0-m10"])
 @pytest.mark.parametrize("projection", ["viewer", "fresco"])
 def test_best_paints_and_models_the_papers_walls(drawing, name, projection):
-    wall = load_scenario(name).wall()
+    wall = load_scenario(name).wall_geometry()
     est = make_estimator("best", NOMINAL, "segments", projection, REACH_M)
     hits = paint(est, wall, drawing)
     # fresco: the first columns are painted before the corners between them and O_w are known (1-4 cm)

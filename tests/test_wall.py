@@ -13,7 +13,7 @@ ALCOVE = WallGeometry.from_lists([2.0, 1.2, 2.0], [-10.0, 0.0, 10.0])
 
 
 def test_a_flat_wall_puts_a_dot_on_itself_in_both_projections():
-    flat = load_scenario("flat").wall()
+    flat = load_scenario("flat").wall_geometry()
     for mode in ("viewer", "fresco"):
         assert np.allclose(flat.desired_point(1.2, 1.5, mode), [1.2, 0.0, 1.5])
 
@@ -38,7 +38,7 @@ def test_viewer_keeps_x_and_z_and_fresco_keeps_arc_length():
 def test_mujoco_wall_surface_is_the_geometry():
     """A ray cast along +y from in front of the wall meets the MuJoCo boxes at the viewer point."""
     for name in ("wall3-m15-0-p15", "wall3-p10-0-p10"):
-        wall = load_scenario(name).wall()
+        wall = load_scenario(name).wall_geometry()
         model = mujoco.MjModel.from_xml_string(world.build_mjcf(world.Placement(0.0, -1.1, 0.0), wall))
         data = mujoco.MjData(model)
         mujoco.mj_forward(model, data)

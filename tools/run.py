@@ -165,22 +165,22 @@ def check_inputs(args: argparse.Namespace):
     except ValueError as exc:
         raise InputError(str(exc)) from None
     dots = load_drawing(args.drawing)
-    world = load_scenario(args.scenario)
-    if not world.get("world", "walls"):
+    file_world = load_scenario(args.scenario)
+    if not file_world.world.walls:
         raise InputError(f"scenario {args.scenario} has no wall to paint")
-    for attr, section, key in (("gamma", "placement", "gamma_deg"), ("delta_x", "placement", "delta_x_m"),
-                               ("delta_y", "placement", "delta_y_m"), ("battery_capacity", "battery", "capacity_mah"),
-                               ("swap_time", "battery", "swap_time_s")):
-        if getattr(args, attr) is None:  # the scenario's value: a refusal names the file, section and key
-            try:
-                check_option("--" + attr.replace("_", "-"), world.get(section, key))
-            except InputError as exc:
-                raise InputError(f"{world.source}: [{section}] {key}: {str(exc).split(': ', 1)[1]}") from None
-            if attr in ("gamma", "delta_x", "delta_y"):
-                setattr(args, attr, world.get(section, key))
-    if args.projection is None:
-        args.projection = world.get("wall", "projection")
-    wall = world.wall()
+    for option, section, key in (("--gamma", "placement", "gamma_deg"), ("--delta-x", "placement", "delta_x_m"),
+                                 ("--delta-y", "placement", "delta_y_m"), ("--battery-capacity", "battery", "capacity_mah"),
+                                 ("--swap-time", "battery", "swap_time_s")):
+        try:  # the file's value, where no option overrides it: a refusal names the file, section and key
+            check_option(option, getattr(getattr(file_world, section), key))
+        except InputError as exc:
+            if getattr(args, option[2:].replace("-", "_")) is None:
+                raise InputError(f"{file_world.source}: [{section}] {key}: {str(exc).split(': ', 1)[1]}") from None
+    world = (file_world.overridden("placement", gamma_deg=args.gamma, delta_x_m=args.delta_x, delta_y_m=args.delta_y)
+             .overridden("wall", projection=args.projection))
+    args.gamma, args.delta_x, args.delta_y = world.placement.gamma_deg, world.placement.delta_x_m, world.placement.delta_y_m
+    args.projection = world.wall.projection
+    wall = world.wall_geometry()
     check_drawing(args.drawing, dots, wall, args.projection)
     check_free(list(instance_ports(args.instance).values()), args.instance)
     return world, wall, faults
@@ -214,7 +214,7 @@ def main(argv: list[str] | None = None) -> int:
         relay = LossyRelay(ports.api_remote, mission_port, args.api_loss, args.api_dup, args.seed)
         relay.start()
     mission_cmd = ["mission", "--lockstep", "--estimator", args.estimator, "--localization", args.localization,
-                   "--wall-model", world.get("wall", "model"), "--projection", args.projection,
+                   "--wall-model", world.wall.model, "--projection", args.projection,
                    "--url", f"udpin:127.0.0.1:{mission_port}", "--instance", str(args.instance),
                    "--journal", str(journal), "--wait-listener", "10", *signing]
     freeze = any(f.kind == "stop-mission" for f in faults)
