@@ -73,9 +73,8 @@ def check_drawing(path: str | Path, dots: list[Dot], wall: WallGeometry | None, 
                                  f"{first.line} (closer than the {PAD_DIAMETER_M * 100:g} cm paint pad)")
 
 
-def check_output_folder(out: Path) -> bool:
-    """``out`` can be written; returns whether it already existed (so that a refusal removes only
-    what it made)."""
+def check_output_folder(out: Path) -> None:
+    """``out`` can be written (created if need be; a refusal removes only what it made)."""
     existed = out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -85,4 +84,3 @@ def check_output_folder(out: Path) -> bool:
         if not existed and out.exists():
             os.rmdir(out)
         raise InputError(f"--out {out}: cannot write there ({exc.strerror})") from None
-    return existed

@@ -125,7 +125,6 @@ class MissionComputer:
             self.receiver.lock()
             self.mission.resume(saved, 0.0)
         self.stop = False
-        self.exit_code = 0
         self._last_heartbeat_wall = 0.0
         self._last_heartbeat_vehicle = -math.inf
         self._last_status_wall = 0.0
