@@ -8,7 +8,7 @@ mc_att_control / mc_rate_control reduced to what a small quad needs.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -42,15 +42,14 @@ class ControlGains:
     vel_i_limit_mps2: float = 3.0
 
 
+Vec3 = tuple[float, float, float]
+
+
 @dataclass
 class ControlOutput:
-    motors: np.ndarray
+    motors: tuple[float, float, float, float]  # thrust fractions in [0, 1], PX4 quad-X order
     thrust_n: float
-    acc_sp_ned: np.ndarray = field(default_factory=lambda: np.zeros(3))
-
-
-def vee(m: np.ndarray) -> np.ndarray:
-    return np.array([m[2, 1], m[0, 2], m[1, 0]])
+    acc_sp_ned: Vec3
 
 
 def quad_x_allocation(airframe: AirframeParams) -> np.ndarray:
@@ -67,43 +66,53 @@ def quad_x_allocation(airframe: AirframeParams) -> np.ndarray:
 
 
 class MulticopterController:
-    """Turns a :class:`Setpoint` and the current state into motor commands."""
+    """Turns a :class:`Setpoint` and the current state into motor commands.
+
+    The cascade runs at 250 Hz on 3-vectors: it is written in plain float
+    arithmetic, which costs a tenth of the same steps as small numpy arrays.
+    """
 
     def __init__(self, airframe: AirframeParams, gains: ControlGains | None = None):
         self.airframe = airframe
         self.gains = gains or ControlGains()
-        self._mix = np.linalg.inv(quad_x_allocation(airframe))
-        self._inertia = np.array(airframe.inertia_kgm2)
-        self._vel_integral = np.zeros(3)
+        self._mix = np.linalg.inv(quad_x_allocation(airframe)).tolist()
+        self._inertia = tuple(float(v) for v in airframe.inertia_kgm2)
+        self._vel_integral = (0.0, 0.0, 0.0)
         self.set_gains(self.gains)
 
     def set_gains(self, gains: ControlGains) -> None:
         self.gains = gains
-        self._vel_p, self._vel_i = np.array(gains.vel_p), np.array(gains.vel_i)
-        self._att_p, self._rate_p = np.array(gains.att_p), np.array(gains.rate_p)
-        self._pos_p = np.array(gains.pos_p)
+        self._rate_torque_p = tuple(i * p for i, p in zip(self._inertia, gains.rate_p))
 
     def reset(self) -> None:
-        self._vel_integral[:] = 0.0
+        self._vel_integral = (0.0, 0.0, 0.0)
 
-    def velocity_command(self, sp: Setpoint, pose: PoseSample) -> np.ndarray:
+    def velocity_command(self, sp: Setpoint, pose: PoseSample) -> Vec3:
         g = self.gains
-        vel = np.zeros(3) if sp.velocity_ned_mps is None else np.array(sp.velocity_ned_mps, float)
+        vx, vy, vz = (0.0, 0.0, 0.0) if sp.velocity_ned_mps is None else (float(v) for v in sp.velocity_ned_mps)
         if sp.position_ned_m is not None:
-            vel = vel + self._pos_p * (sp.position_ned_m - pose.position_ned_m)
-        xy = math.hypot(vel[0], vel[1])
+            (kx, ky, kz), (x, y, z) = g.pos_p, pose.position_ned_m.tolist()
+            px, py, pz = (float(v) for v in sp.position_ned_m)
+            vx, vy, vz = vx + kx * (px - x), vy + ky * (py - y), vz + kz * (pz - z)
+        xy = math.hypot(vx, vy)
         if xy > g.max_vel_xy_mps:
-            vel[:2] *= g.max_vel_xy_mps / xy
-        vel[2] = min(max(vel[2], -g.max_vel_up_mps), g.max_vel_down_mps)
-        return vel
+            scale = g.max_vel_xy_mps / xy
+            vx, vy = vx * scale, vy * scale
+        return vx, vy, min(max(vz, -g.max_vel_up_mps), g.max_vel_down_mps)
 
     def update(self, dt_s: float, sp: Setpoint, pose: PoseSample, gyro_frd: np.ndarray) -> ControlOutput:
         g, af = self.gains, self.airframe
-        vel_sp = self.velocity_command(sp, pose)
-        vel_err = vel_sp - pose.velocity_ned_mps
-        self._vel_integral = np.clip(self._vel_integral + self._vel_i * vel_err * dt_s,
-                                     -g.vel_i_limit_mps2, g.vel_i_limit_mps2)
-        ax, ay, az = (self._vel_p * vel_err + self._vel_integral).tolist()
+        sx, sy, sz = self.velocity_command(sp, pose)
+        vx, vy, vz = pose.velocity_ned_mps.tolist()
+        ex, ey, ez = sx - vx, sy - vy, sz - vz
+        lim = g.vel_i_limit_mps2
+        (kix, kiy, kiz), (ix, iy, iz) = g.vel_i, self._vel_integral
+        ix = min(max(ix + kix * ex * dt_s, -lim), lim)
+        iy = min(max(iy + kiy * ey * dt_s, -lim), lim)
+        iz = min(max(iz + kiz * ez * dt_s, -lim), lim)
+        self._vel_integral = (ix, iy, iz)
+        kpx, kpy, kpz = g.vel_p
+        ax, ay, az = kpx * ex + ix, kpy * ey + iy, kpz * ez + iz
         max_xy = STANDARD_GRAVITY_MPS2 * math.tan(g.max_tilt_rad)
         xy = math.hypot(ax, ay)
         if xy > max_xy:
@@ -114,19 +123,29 @@ class MulticopterController:
         fn = math.sqrt(fx * fx + fy * fy + fz * fz)
         zd = (-fx / fn, -fy / fn, -fz / fn)  # desired body z (down) axis
         r = pose.r_ned_from_frd
-        thrust = max(0.0, -(fx * r[0, 2] + fy * r[1, 2] + fz * r[2, 2]))
         yaw = sp.yaw_rad if sp.yaw_rad is not None else frames.yaw_of_rotmat(r)
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r.tolist()
+        thrust = max(0.0, -(fx * r02 + fy * r12 + fz * r22))
         xc = (math.cos(yaw), math.sin(yaw), 0.0)
         yd = _unit(_cross(zd, xc))
         xd = _cross(yd, zd)
-        r_des = np.array([xd, yd, zd]).T
-        att_err = 0.5 * vee(r_des.T @ r - r.T @ r_des)
-        rate_sp = -self._att_p * att_err
-        rate_sp[2] += sp.yaw_rate_radps
-        torque = self._inertia * self._rate_p * (rate_sp - gyro_frd)
-        thrusts = self._mix @ np.array([thrust, torque[0], torque[1], torque[2]])
-        motors = np.clip(thrusts / af.max_thrust_per_motor_n, 0.0, 1.0)
-        return ControlOutput(motors=motors, thrust_n=thrust, acc_sp_ned=np.array([ax, ay, az]))
+        # att_err = vee(R_des^T R - R^T R_des) / 2, with e_ij = (column i of R_des) . (column j of R)
+        e01 = xd[0] * r01 + xd[1] * r11 + xd[2] * r21
+        e02 = xd[0] * r02 + xd[1] * r12 + xd[2] * r22
+        e10 = yd[0] * r00 + yd[1] * r10 + yd[2] * r20
+        e12 = yd[0] * r02 + yd[1] * r12 + yd[2] * r22
+        e20 = zd[0] * r00 + zd[1] * r10 + zd[2] * r20
+        e21 = zd[0] * r01 + zd[1] * r11 + zd[2] * r21
+        kax, kay, kaz = g.att_p
+        rate_x, rate_y = -kax * (0.5 * (e21 - e12)), -kay * (0.5 * (e02 - e20))
+        rate_z = -kaz * (0.5 * (e10 - e01)) + sp.yaw_rate_radps
+        wx, wy, wz = gyro_frd.tolist()
+        kx, ky, kz = self._rate_torque_p
+        tx, ty, tz = kx * (rate_x - wx), ky * (rate_y - wy), kz * (rate_z - wz)
+        full = af.max_thrust_per_motor_n
+        motors = tuple(min(max((a * thrust + b * tx + c * ty + d * tz) / full, 0.0), 1.0)
+                       for a, b, c, d in self._mix)
+        return ControlOutput(motors=motors, thrust_n=thrust, acc_sp_ned=(ax, ay, az))
 
 
 def _cross(a: tuple[float, float, float], b: tuple[float, float, float]) -> tuple[float, float, float]:

@@ -39,6 +39,7 @@ class LinkState:
     link: UdpLink
     default_hz: dict[str, float]
     streams: dict[str, Stream] = field(default_factory=dict)
+    next_due_us: int = 0  # the earliest stream's: ticks before it skip the scan (most ticks at 250 Hz)
 
     def reset_stream(self, name: str, interval_us: int | None) -> None:
         """Set a stream's interval; None restores the default, <= 0 stops it."""
@@ -49,6 +50,7 @@ class LinkState:
             self.streams.pop(name, None)
         else:
             self.streams[name] = Stream(interval_us)
+        self.next_due_us = 0
 
 
 class TelemetryBuilder:
@@ -92,7 +94,10 @@ class TelemetryBuilder:
 def queue_due(links: list[LinkState], now_us: int, build: Callable[[str, mavlink.MAVLink], mavlink.MAVLink_message]) -> None:
     """Queue every stream message due at ``now_us`` on its link."""
     for state in links:
+        if now_us < state.next_due_us:
+            continue
         for name, stream in state.streams.items():
             if now_us >= stream.next_due_us:
                 stream.next_due_us = max(stream.next_due_us + stream.interval_us, now_us)
                 state.link.queue(build(name, state.link.mav))
+        state.next_due_us = min((s.next_due_us for s in state.streams.values()), default=now_us + 1_000_000)

@@ -19,7 +19,14 @@ from dotpaint import frames
 
 
 
+Rows = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
+IDENTITY: Rows = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+
 class VisionPositionSource:
+    """The attitude filter runs at the IMU rate on plain floats (rows of the rotation matrix):
+    a tenth of the cost of the same steps on 3x3 numpy arrays."""
+
     def __init__(self, timeout_s: float = 0.4, accel_gain: float = 0.3, gyro_bias_gain: float = 0.05,
                  gate_mps2: float = 0.1, yaw_gain: float = 1.0):
         """Gains tuned in simulation: 0.5-0.6 deg rms tilt error in 2 m steps (0.5/0.5 m/s^2 gate: 1.8)."""
@@ -28,14 +35,18 @@ class VisionPositionSource:
         self.gyro_bias_gain = gyro_bias_gain  # Mahony k_i: the gyro's turn-on bias
         self.gate = gate_mps2  # use the accelerometer only when it reads ~ g
         self.yaw_gain = yaw_gain
-        self.gyro_bias = np.zeros(3)
-        self.r_ned_from_frd = np.eye(3)
+        self.gyro_bias = [0.0, 0.0, 0.0]
+        self._r: Rows = IDENTITY  # r_ned_from_frd
         self._vision_time_s = -math.inf
         self._position = np.zeros(3)
         self._velocity = np.zeros(3)
         self._vision_yaw: float | None = None
         self._last_imu_us: int | None = None
         self._steps = 0
+
+    @property
+    def r_ned_from_frd(self) -> np.ndarray:
+        return np.array(self._r)
 
     def on_vision(self, receive_time_s: float, position_ned: np.ndarray, velocity_ned: np.ndarray,
                   yaw_rad: float) -> None:
@@ -45,8 +56,8 @@ class VisionPositionSource:
         self._velocity = np.where(np.isfinite(velocity_ned), velocity_ned, 0.0)
         self._vision_yaw = yaw_rad
         if first:  # align the heading at once, then track it
-            roll, pitch, _ = frames.euler_zyx_of_rotmat(self.r_ned_from_frd)
-            self.r_ned_from_frd = frames.rotmat_of_euler_zyx(roll, pitch, yaw_rad)
+            roll, pitch, _ = frames.euler_zyx_of_rotmat(self._r)
+            self._r = _rows(frames.rotmat_of_euler_zyx(roll, pitch, yaw_rad))
 
     def on_imu(self, imu: ImuSample) -> None:
         if self._last_imu_us is None:
@@ -56,40 +67,54 @@ class VisionPositionSource:
         self._last_imu_us = imu.time_us
         if dt <= 0.0:
             return
-        r = self.r_ned_from_frd
-        omega = np.array(imu.gyro_frd_radps, float) - self.gyro_bias
-        f = np.array(imu.accel_frd_mps2, float)
-        norm = np.linalg.norm(f)
+        r = self._r
+        bias = self.gyro_bias
+        gx, gy, gz = imu.gyro_frd_radps.tolist()
+        wx, wy, wz = gx - bias[0], gy - bias[1], gz - bias[2]
+        fx, fy, fz = imu.accel_frd_mps2.tolist()
+        norm = math.sqrt(fx * fx + fy * fy + fz * fz)
         if abs(norm - STANDARD_GRAVITY_MPS2) < self.gate:  # only gravity: a tilt reference
-            measured_up = f / norm  # at rest the specific force points up
-            predicted_up = r.T @ np.array([0.0, 0.0, -1.0])
-            error = np.cross(measured_up, predicted_up)
-            omega = omega + self.accel_gain * error
-            self.gyro_bias -= self.gyro_bias_gain * error * dt
+            ux, uy, uz = fx / norm, fy / norm, fz / norm  # at rest the specific force points up
+            px, py, pz = -r[2][0], -r[2][1], -r[2][2]  # "up" predicted in the body: R^T (0, 0, -1)
+            error = (uy * pz - uz * py, uz * px - ux * pz, ux * py - uy * px)
+            k, kb = self.accel_gain, self.gyro_bias_gain
+            wx, wy, wz = wx + k * error[0], wy + k * error[1], wz + k * error[2]
+            self.gyro_bias = [b - kb * e * dt for b, e in zip(bias, error)]
         if self._vision_yaw is not None:
-            yaw_error = frames.wrap_angle_rad(self._vision_yaw - frames.yaw_of_rotmat(r))
-            omega = omega + self.yaw_gain * yaw_error * (r.T @ np.array([0.0, 0.0, 1.0]))
-        r = r @ _exp_so3(omega * dt)
+            k = self.yaw_gain * frames.wrap_angle_rad(self._vision_yaw - frames.yaw_of_rotmat(r))
+            wx, wy, wz = wx + k * r[2][0], wy + k * r[2][1], wz + k * r[2][2]  # about R^T (0, 0, 1)
+        e = _exp_so3(wx * dt, wy * dt, wz * dt)
+        r = tuple(tuple(row[0] * e[0][j] + row[1] * e[1][j] + row[2] * e[2][j] for j in range(3)) for row in r)
         self._steps += 1
         if self._steps % 50 == 0:
             r = _orthonormal(r)  # rounding creeps in slowly: an SVD now and then is enough
-        self.r_ned_from_frd = r
+        self._r = r
 
     def pose(self, now_s: float) -> PoseSample:
         age = now_s - self._vision_time_s
         valid = age <= self.timeout_s
         position = self._position + self._velocity * min(max(age, 0.0), self.timeout_s)
-        return PoseSample(int(now_s * 1e6), position, self._velocity.copy(), self.r_ned_from_frd.copy(), valid)
+        return PoseSample(int(now_s * 1e6), position, self._velocity.copy(), np.array(self._r), valid)
 
 
-def _exp_so3(w: np.ndarray) -> np.ndarray:
-    angle = float(np.linalg.norm(w))
-    k = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+def _rows(m: np.ndarray) -> Rows:
+    return tuple(tuple(row) for row in np.asarray(m, float).tolist())
+
+
+def _exp_so3(x: float, y: float, z: float) -> Rows:
+    """Rodrigues' formula: the rotation by the vector (x, y, z)."""
+    angle = math.sqrt(x * x + y * y + z * z)
     if angle < 1e-9:
-        return np.eye(3) + k
-    return np.eye(3) + math.sin(angle) / angle * k + (1 - math.cos(angle)) / angle ** 2 * (k @ k)
+        a, b = 1.0, 0.0
+    else:
+        a, b = math.sin(angle) / angle, (1 - math.cos(angle)) / angle ** 2
+    # I + a K + b K^2 with K the cross-product matrix of (x, y, z)
+    xx, yy, zz, xy, xz, yz = x * x, y * y, z * z, x * y, x * z, y * z
+    return ((1.0 - b * (yy + zz), -a * z + b * xy, a * y + b * xz),
+            (a * z + b * xy, 1.0 - b * (xx + zz), -a * x + b * yz),
+            (-a * y + b * xz, a * x + b * yz, 1.0 - b * (xx + yy)))
 
 
-def _orthonormal(r: np.ndarray) -> np.ndarray:
-    u, _, vt = np.linalg.svd(r)
-    return u @ vt
+def _orthonormal(r: Rows) -> Rows:
+    u, _, vt = np.linalg.svd(np.array(r))
+    return _rows(u @ vt)

@@ -29,6 +29,7 @@ GRAVITY_NED_MPS2 = np.array([0.0, 0.0, STANDARD_GRAVITY_MPS2])  # gravity's acce
 # Diagonal flip between a z-up frame and its z-down image (FLU <-> FRD,
 # R_rho <-> NED).  It is its own inverse.
 FLIP_YZ = np.diag([1.0, -1.0, -1.0])
+_FLIP_YZ_SIGNS = np.array([1.0, -1.0, -1.0])  # the same flip, elementwise (a vector op, not a matrix product)
 
 
 def rot_z(angle_rad: float) -> np.ndarray:
@@ -54,17 +55,17 @@ def wall_to_rho(p_w: np.ndarray, delta_w: np.ndarray, gamma_rad: float) -> np.nd
 
 def rho_to_ned(v_rho: np.ndarray) -> np.ndarray:
     """A position or velocity from R_rho to MAVLink LOCAL_NED."""
-    return np.asarray(v_rho, float) @ FLIP_YZ
+    return np.multiply(v_rho, _FLIP_YZ_SIGNS)
 
 
 def ned_to_rho(v_ned: np.ndarray) -> np.ndarray:
     """A position or velocity from MAVLink LOCAL_NED to R_rho."""
-    return np.asarray(v_ned, float) @ FLIP_YZ
+    return np.multiply(v_ned, _FLIP_YZ_SIGNS)
 
 
 def flu_to_frd(v_flu: np.ndarray) -> np.ndarray:
     """A body vector (accel, gyro, force) from FLU to FRD; also the inverse."""
-    return np.asarray(v_flu, float) @ FLIP_YZ
+    return np.multiply(v_flu, _FLIP_YZ_SIGNS)
 
 
 frd_to_flu = flu_to_frd
@@ -116,21 +117,36 @@ def flu_attitude_to_frd_ned(r_rho_from_flu: np.ndarray) -> np.ndarray:
 frd_ned_attitude_to_flu = flu_attitude_to_frd_ned
 
 
+def ned_from_wall(gamma_rad: float) -> np.ndarray:
+    """The rotation of R_w vectors into LOCAL_NED (R_rho turned by gamma): ``v_ned = A @ v_w``.
+
+    With it a pose in R_w becomes LOCAL_NED in one product each (the
+    simulator does this at 250 Hz): position ``A @ (p_w - O_rho)``, velocity
+    ``A @ v_w``, attitude ``frd_attitude(A @ r_w_from_flu)``.
+    """
+    return FLIP_YZ @ rot_z(gamma_rad).T
+
+
+def frd_attitude(r_ned_from_flu: np.ndarray) -> np.ndarray:
+    """A body-FLU attitude (already turned into NED) as the body-FRD one: its y and z columns flipped."""
+    return np.multiply(r_ned_from_flu, _FLIP_YZ_SIGNS)
+
+
 def quat_wxyz_of_yaw(yaw_rad: float) -> list[float]:
     """The attitude quaternion of a pure heading (level)."""
     return [math.cos(yaw_rad / 2.0), 0.0, 0.0, math.sin(yaw_rad / 2.0)]
 
 
 def yaw_of_rotmat(r: np.ndarray) -> float:
-    """Heading of a rotation matrix: angle of its x axis about the frame's z."""
-    return math.atan2(r[1, 0], r[0, 0])
+    """Heading of a rotation matrix (an array or rows of floats): angle of its x axis about the frame's z."""
+    return math.atan2(r[1][0], r[0][0])
 
 
 def euler_zyx_of_rotmat(r: np.ndarray) -> tuple[float, float, float]:
-    """(roll, pitch, yaw) in radians, aerospace ZYX order."""
-    pitch = -math.asin(max(-1.0, min(1.0, r[2, 0])))
-    roll = math.atan2(r[2, 1], r[2, 2])
-    yaw = math.atan2(r[1, 0], r[0, 0])
+    """(roll, pitch, yaw) in radians, aerospace ZYX order (an array or rows of floats)."""
+    pitch = -math.asin(max(-1.0, min(1.0, r[2][0])))
+    roll = math.atan2(r[2][1], r[2][2])
+    yaw = yaw_of_rotmat(r)
     return roll, pitch, yaw
 
 

@@ -7,10 +7,16 @@
 - Signing (pymavlink's) with the signature checked *before* the replay
   timestamp is recorded: pymavlink records first, so one forged frame with a
   far-future timestamp would make every genuine frame of that stream a replay.
+- Well-formed MAVLink 2 frames are decoded by a direct path (header, CRC,
+  signature, then the message class's own struct), three times faster than
+  pymavlink's byte-by-byte parser; everything else (MAVLink 1, garbage, torn
+  or corrupt frames, unknown ids) goes through pymavlink's parser from that
+  point on, so the result is pymavlink's in every case.
 """
 from __future__ import annotations
 
 import errno
+import functools
 import hashlib
 import socket
 import time
@@ -90,8 +96,104 @@ def bind_udp(host: str, port: int, what: str, rcvbuf_bytes: int = 4 << 20) -> so
     return sock
 
 
+HEADER_LEN = 10  # MAVLink 2: STX, len, incompat, compat, seq, sysid, compid, msgid (3 bytes)
+SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
+_MAGIC = mavlink.PROTOCOL_MARKER_V2
+_SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
+_REJECTED = object()  # a frame pymavlink would also drop (bad signature): skipped
+
+
+@functools.cache
+def _fields_plan(msgtype: type) -> tuple[tuple[tuple[int, int], ...] | None, tuple[int, ...]]:
+    """How the unpacked struct becomes the constructor's arguments (pymavlink's decode, precomputed):
+    (None when the message has no arrays (only reordering), else (index, length) per field;
+    the arguments that are strings, to be cut at their first NUL)."""
+    lengths, orders = msgtype.lengths, msgtype.orders
+    strings = tuple(i for i, t in enumerate(msgtype.fieldtypes) if t == "char")
+    if sum(lengths) == len(lengths):
+        return None, strings
+    return tuple((sum(lengths[:order]), lengths[order]) for order in orders), strings
+
+
+def _check_frame_signature(mav: mavlink.MAVLink, msgbuf: bytearray, msg_id: int, signed: bool,
+                           src: tuple[int, int]) -> tuple[bool, bool]:
+    """(accepted, signature good): pymavlink's rule (and its counters) for a frame on a signing link."""
+    s = mav.signing
+    if signed:
+        s.sig_count += 1
+        if mav.check_signature(msgbuf, *src):
+            s.goodsig_count += 1
+            return True, True
+        s.badsig_count += 1
+    if s.allow_unsigned_callback is not None and s.allow_unsigned_callback(mav, msg_id):
+        s.unsigned_count += 1
+        return True, False
+    s.reject_count += 1
+    return False, False
+
+
+def _decode_frame(mav: mavlink.MAVLink, data: bytes, start: int, payload_len: int, signature_len: int):
+    """One well-formed MAVLink 2 frame as pymavlink's decode makes it; None: not for this path."""
+    end_payload = start + HEADER_LEN + payload_len
+    msg_id = data[start + 7] | data[start + 8] << 8 | data[start + 9] << 16
+    msgtype = mavlink.mavlink_map.get(msg_id)
+    if msgtype is None:
+        return None
+    crc = data[end_payload] | data[end_payload + 1] << 8
+    if mavlink.x25crc(data[start + 1:end_payload] + bytes((msgtype.crc_extra,))).crc != crc:
+        return None
+    msgbuf = bytearray(data[start:end_payload + 2 + signature_len])
+    src = (data[start + 5], data[start + 6])
+    signed_ok = False
+    if mav.signing.secret_key is not None:
+        accepted, signed_ok = _check_frame_signature(mav, msgbuf, msg_id, signature_len > 0, src)
+        if not accepted:
+            return _REJECTED
+    unpacker = msgtype.unpacker
+    payload = data[start + HEADER_LEN:end_payload]
+    if len(payload) < unpacker.size:
+        payload = payload + bytes(unpacker.size - len(payload))  # MAVLink 2 trims trailing zeros
+    t = unpacker.unpack(payload[:unpacker.size])
+    plan, strings = _fields_plan(msgtype)
+    if plan is None:
+        args = [t[o] for o in msgtype.orders]
+    else:
+        args = [t[tip] if n == 1 or isinstance(t[tip], bytes) else list(t[tip:tip + n]) for tip, n in plan]
+    for i in strings:
+        args[i] = args[i].rstrip(b"\x00")
+    msg = msgtype(*args)
+    msg._signed = signed_ok
+    if signed_ok:
+        msg._link_id = msgbuf[-13]
+    msg._msgbuf = msgbuf
+    msg._payload = msgbuf[6:-(2 + signature_len)]
+    msg._crc = crc
+    msg._header = mavlink.MAVLink_header(msg_id, data[start + 2], data[start + 3], payload_len, data[start + 4], *src)
+    return msg
+
+
 def parse_datagram(mav: mavlink.MAVLink, data: bytes) -> list[mavlink.MAVLink_message]:
     """The good messages of one datagram; the parser starts clean and ends clean."""
+    messages = []
+    start, size = 0, len(data)
+    while start < size and data[start] == _MAGIC and size - start >= HEADER_LEN + 2:
+        payload_len, incompat = data[start + 1], data[start + 2]
+        signature_len = SIGNATURE_LEN if incompat & _SIGNED else 0
+        frame_end = start + HEADER_LEN + payload_len + 2 + signature_len
+        if incompat & ~_SIGNED or frame_end > size:
+            break
+        msg = _decode_frame(mav, data, start, payload_len, signature_len)
+        if msg is None:
+            break
+        if msg is not _REJECTED:
+            messages.append(msg)
+        start = frame_end
+    if start < size:
+        messages += _parse_with_pymavlink(mav, data[start:])
+    return messages
+
+
+def _parse_with_pymavlink(mav: mavlink.MAVLink, data: bytes) -> list[mavlink.MAVLink_message]:
     mav.buf = bytearray()
     mav.buf_index = 0
     try:

@@ -45,6 +45,7 @@ class VioLocalizer:
         self.time_s: float | None = None
         self._history: collections.deque = collections.deque()
         self._pending: list[np.ndarray] = []
+        self._dt_terms: tuple[int, np.ndarray, np.ndarray, np.ndarray] | None = None
         self._restart(keep_bias=False)
 
     # -- state ------------------------------------------------------------------
@@ -82,7 +83,7 @@ class VioLocalizer:
             return
         dt = time_s - self.time_s
         self.time_s = time_s
-        accel = np.mean(self._pending, axis=0)
+        accel = sum(self._pending[1:], self._pending[0]) / len(self._pending)  # the mean, cheaply
         self._pending = []
         step = self._model(dt, accel, np.asarray(r_ned_from_frd, float))
         self._predict(*step)
@@ -111,15 +112,30 @@ class VioLocalizer:
 
     # -- model ------------------------------------------------------------------
     def _model(self, dt: float, accel_frd: np.ndarray, r: np.ndarray):
+        """F, B, u and Q of one step; the parts that depend only on dt are built once per dt
+        (IMU times are whole microseconds: dt is taken as such, and it is the same 8 ms nearly always)."""
+        dt_us = round(dt * 1e6)
+        if self._dt_terms is None or self._dt_terms[0] != dt_us:
+            self._dt_terms = (dt_us, *self._terms_of_dt(dt_us * 1e-6))
+        _, f_dt, b_dt, q = self._dt_terms
+        dt = dt_us * 1e-6
+        half_dt2 = 0.5 * dt * dt
+        f = f_dt.copy()
+        f[0:3, 6:9] = -half_dt2 * r
+        f[3:6, 6:9] = -dt * r
+        b = b_dt.copy()
+        b[0:3, 0:3] = half_dt2 * r
+        b[3:6, 0:3] = dt * r
+        u = np.empty(4)
+        u[0:3], u[3] = accel_frd, 1.0
+        return f, b, u, q
+
+    def _terms_of_dt(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         p = self.params
         half_dt2 = 0.5 * dt * dt
         f = np.eye(10)
         f[0:3, 3:6] = EYE3 * dt
-        f[0:3, 6:9] = -half_dt2 * r
-        f[3:6, 6:9] = -dt * r
         b = np.zeros((10, 4))
-        b[0:3, 0:3] = half_dt2 * r
-        b[3:6, 0:3] = dt * r
         b[0:3, 3] = half_dt2 * GRAVITY_NED_MPS2
         b[3:6, 3] = dt * GRAVITY_NED_MPS2
         q = np.zeros((10, 10))
@@ -130,7 +146,7 @@ class VioLocalizer:
         q[idx + 3, idx + 3] = qa * dt * dt
         q[idx + 6, idx + 6] = p.bias_walk_mps2 ** 2 * dt
         q[9, 9] = p.scale_walk ** 2 * dt
-        return f, b, np.concatenate([accel_frd, [1.0]]), q
+        return f, b, q
 
     def _predict(self, f, b, u, q) -> None:
         self.ekf.F, self.ekf.B, self.ekf.Q = f, b, q

@@ -34,7 +34,6 @@ from dotpaint.scenario import WALL_MODELS
 from mission.estimator_choice import ESTIMATORS, make_estimator
 from mission.estimators import RigidEstimate
 from mission.journal import Journal
-from mission.onboard_localization import OnboardLocalization
 from mission.link import VehicleLink, mavlink
 from mission.painter import PaintMission
 from mission.painter_types import PainterConfig, Setpoint
@@ -104,10 +103,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 class MissionComputer:
     def __init__(self, args: argparse.Namespace, session: zenoh.Session):
         self.args = args
+        self.localization = None
+        if args.localization == "vo":
+            # imported only here: filterpy pulls in scipy.stats (0.9 s of start-up a gt run does not need)
+            from mission.onboard_localization import OnboardLocalization
+            self.localization = OnboardLocalization()
         key = read_key_file(args.signing_key) if args.signing_key else None
         self.link = VehicleLink(args.port, args.target_system, key, args.host)
         self.vehicle = VehicleState(use_local_position=args.localization == "gt")
-        self.localization = OnboardLocalization() if args.localization == "vo" else None
         self.publisher = StatePublisher(session, args.vehicle)
         self.actions = VehicleActions(self.link.send, self.link.mav, self.vehicle)
         initial = RigidEstimate(np.array([0.0, -args.nominal_distance, args.home_height]), 0.0, 0)

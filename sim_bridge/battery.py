@@ -39,8 +39,8 @@ class Battery:
     def drain(self, motor_fractions: Sequence[float], dt_s: float) -> None:
         p = self.params
         # Rotor power grows with thrust^1.5 (momentum theory); thrust ~ command.
-        rel = [min(max(float(m), 0.0), 1.0) / p.hover_fraction for m in motor_fractions]
-        power_w = p.hover_power_w / 4.0 * sum(r ** 1.5 for r in rel)
+        hover = p.hover_fraction
+        power_w = p.hover_power_w / 4.0 * sum((min(max(m, 0.0), 1.0) / hover) ** 1.5 for m in motor_fractions)
         self.current_a = power_w / max(self.open_circuit_v(), 1.0)
         self.consumed_mah += self.current_a * dt_s / 3.6
 

@@ -39,10 +39,9 @@ from sim_bridge.cli import parse_args
 from sim_bridge.crew import GroundCrew
 from sim_bridge.sensors import ImuNoise
 from sim_bridge.tracker_link import TrackerLink
-from sim_bridge.vehicle import SimVehicle
+from sim_bridge.vehicle import CONTROL_DT_S, SimVehicle
 from sim_bridge.vo import VoParams
 
-CONTROL_DT_S = 0.004  # 250 Hz control loop and IMU
 FRAME_TICKS = 5  # 20 ms lockstep frame
 IDLE_RESEND_S = 0.5  # frame mark + heartbeat again while no mission computer answers yet
 LOCKSTEP_RESEND_S = 0.01  # an overdue answer: the frame (or its answer) was lost, send the frame again

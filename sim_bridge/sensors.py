@@ -23,16 +23,19 @@ class ImuNoise:
 
 
 class ImuModel:
-    """Adds a fixed turn-on bias and white noise to true specific force and rates."""
+    """Adds a fixed turn-on bias and white noise to true specific force and rates.
+
+    Works on the 6-vector (accel, gyro) in one go: it runs at 250 Hz.
+    """
 
     def __init__(self, noise: ImuNoise, rng: np.random.Generator):
         self.noise = noise
         self._rng = rng
         self.accel_bias = rng.normal(0.0, noise.accel_bias_mps2, 3)
         self.gyro_bias = rng.normal(0.0, noise.gyro_bias_radps, 3)
+        self._bias6 = np.concatenate([self.accel_bias, self.gyro_bias])
+        self._sigma6 = np.array([noise.accel_noise_mps2] * 3 + [noise.gyro_noise_radps] * 3)
 
-    def measure(self, accel_true: np.ndarray, gyro_true: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        n = self._rng.normal(0.0, 1.0, 6)
-        accel = accel_true + self.accel_bias + self.noise.accel_noise_mps2 * n[:3]
-        gyro = gyro_true + self.gyro_bias + self.noise.gyro_noise_radps * n[3:]
-        return accel, gyro
+    def measure(self, accel_gyro_true: np.ndarray) -> np.ndarray:
+        """(accel, gyro) measured from their true values, as one 6-vector."""
+        return accel_gyro_true + self._bias6 + self._sigma6 * self._rng.normal(0.0, 1.0, 6)

@@ -24,12 +24,15 @@ class TrackerLink:
 
     def step(self, vehicle: SimVehicle, armed: bool) -> list[mavlink.MAVLink_message]:
         """The ODOMETRY messages of the samples due now (packed by :attr:`mav` when sent)."""
-        position, r_w_flu = vehicle.true_pose_w()
-        if armed and not self._was_armed:
-            self.vo.reset(vehicle.time_s(), position, r_w_flu)
+        time_s, armed_now = vehicle.time_s(), armed and not self._was_armed
         self._was_armed = armed
+        if not armed_now and not self.vo.has_work(time_s):
+            return []  # most ticks: no image taken, none delivered
+        position, r_w_flu = vehicle.true_pose_w()
+        if armed_now:
+            self.vo.reset(time_s, position, r_w_flu)
         messages = []
-        for sample in self.vo.step(vehicle.time_s(), position, r_w_flu):
+        for sample in self.vo.step(time_s, position, r_w_flu):
             q = frames.rotmat_to_quat_wxyz(sample.r_frd_from_body_frd)
             cov = [self.vo.params.noise_m ** 2] + [0.0] * 20
             messages.append(self.mav.odometry_encode(

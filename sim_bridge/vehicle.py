@@ -16,6 +16,7 @@ from sim_bridge.paint import Mark, PaintRecorder
 from sim_bridge.sensors import ImuModel, ImuNoise
 
 ROTOR_DRAG_NS_PER_M = 0.12  # linear rotor drag, N per m/s
+CONTROL_DT_S = 0.004  # the autopilot's period: what step() is called with
 
 
 class SimVehicle:
@@ -42,13 +43,19 @@ class SimVehicle:
         self._pad = self.model.geom("pad").id
         self._walls = {self.model.geom(name).id: name for name in world.wall_geom_names(wall)}
         self._body = self.model.body("drone").id
-        self._accel_adr = self.model.sensor("accel").adr[0]
-        self._gyro_adr = self.model.sensor("gyro").adr[0]
+        accel_adr, gyro_adr = self.model.sensor("accel").adr[0], self.model.sensor("gyro").adr[0]
+        if gyro_adr != accel_adr + 3:
+            raise ValueError("the IMU expects the gyro's sensor data right after the accelerometer's")
+        self._imu_slice = slice(accel_adr, accel_adr + 6)
+        self._xfrc_force = self.data.xfrc_applied[self._body, :3]  # a view into MjData: written every step
+        self._substeps = max(1, int(round(CONTROL_DT_S / self.model.opt.timestep)))
         self.origin_w = self.data.xpos[self._body].copy()  # O_rho: where R_rho starts
         self.gamma_rad = placement.gamma_rad
-        self._r_rho_from_w = frames.rot_z(self.gamma_rad).T
-        self._motors = np.zeros(4)
-        self._imu = self._measure_imu(self.data.sensordata)
+        self._ned_from_w = frames.ned_from_wall(self.gamma_rad)
+        self._motors = [0.0] * 4
+        self._time_us = 0
+        self._clock_changed()
+        self._imu = self._measure_imu(self.data.sensordata[self._imu_slice])
         self._pose = self._true_pose()
 
     # -- clock -------------------------------------------------------------
@@ -56,7 +63,10 @@ class SimVehicle:
         return float(self.data.time)
 
     def time_us(self) -> int:
-        return int(round(self.data.time * 1e6))
+        return self._time_us
+
+    def _clock_changed(self) -> None:
+        self._time_us = int(round(self.data.time * 1e6))  # read by every stream and check: computed once a step
 
     # -- HAL ---------------------------------------------------------------
     def read_imu(self) -> ImuSample:
@@ -69,34 +79,40 @@ class SimVehicle:
 
     def _true_pose(self) -> PoseSample:
         """Ground truth in R_rho (the "GT" position source), as LOCAL_NED."""
-        r_w_flu = self.data.xmat[self._body].reshape(3, 3)
-        p_rho = self._r_rho_from_w @ (self.data.xpos[self._body] - self.origin_w)
-        v_rho = self._r_rho_from_w @ self.data.qvel[0:3]
-        r_ned_frd = frames.flu_attitude_to_frd_ned(self._r_rho_from_w @ r_w_flu)
-        return PoseSample(self.time_us(), frames.rho_to_ned(p_rho), frames.rho_to_ned(v_rho), r_ned_frd)
+        d, a = self.data, self._ned_from_w
+        r_ned_frd = frames.frd_attitude(a @ d.xmat[self._body].reshape(3, 3))
+        return PoseSample(self._time_us, a @ (d.xpos[self._body] - self.origin_w), a @ d.qvel[0:3], r_ned_frd)
 
     def read_battery(self) -> BatterySample:
         return self.battery.sample()
 
-    def write_motors(self, thrust_fraction: np.ndarray) -> None:
-        self._motors = np.clip(np.asarray(thrust_fraction, float), 0.0, 1.0)
+    def write_motors(self, thrust_fraction) -> None:
+        self._motors = [min(max(float(m), 0.0), 1.0) for m in thrust_fraction]
 
     # -- stepping ----------------------------------------------------------
     def step(self, dt_s: float) -> Mark | None:
-        """Advance physics by ``dt_s``; sample the IMU; record paint."""
-        d = self.data
+        """Advance physics by ``dt_s``; sample the IMU; record paint.
+
+        Runs at 250 Hz: the Python around the two physics steps is kept to a
+        few numpy operations (the pose is built only when a ground-truth
+        position source exists).
+        """
+        d, m = self.data, self.model
         d.ctrl[:] = self._motors
-        d.xfrc_applied[self._body, :3] = -ROTOR_DRAG_NS_PER_M * d.qvel[0:3]
-        nstep = max(1, int(round(dt_s / self.model.opt.timestep)))
+        self._xfrc_force[:] = d.qvel[0:3] * -ROTOR_DRAG_NS_PER_M
+        nstep = self._substeps if dt_s == CONTROL_DT_S else max(1, int(round(dt_s / m.opt.timestep)))
         mark = None
-        sensor_sum = np.zeros_like(d.sensordata)
+        imu_sum = None
         for _ in range(nstep):
-            mujoco.mj_step(self.model, d)
-            sensor_sum += d.sensordata
-            mark = self.paint.observe(d.time, *self._pad_contact_w()) or mark
+            mujoco.mj_step(m, d)
+            imu_sum = d.sensordata[self._imu_slice].copy() if imu_sum is None else imu_sum + d.sensordata[self._imu_slice]
+            if d.ncon:  # without a contact there is no paint to record
+                mark = self.paint.observe(d.time, *self._pad_contact_w()) or mark
+        self._clock_changed()
         self.battery.drain(self._motors, dt_s)
-        self._imu = self._measure_imu(sensor_sum / nstep)
-        self._pose = self._true_pose()
+        self._imu = self._measure_imu(imu_sum / nstep)
+        if self.ground_truth_source:
+            self._pose = self._true_pose()
         return mark
 
     def _pad_contact_w(self) -> tuple[np.ndarray | None, str]:
@@ -109,10 +125,10 @@ class SimVehicle:
                     return c.pos.copy(), self._walls[other]
         return None, ""
 
-    def _measure_imu(self, s: np.ndarray) -> ImuSample:
-        """IMU sample from sensor values averaged over the sample interval."""
-        accel, gyro = self.imu_model.measure(s[self._accel_adr:self._accel_adr + 3], s[self._gyro_adr:self._gyro_adr + 3])
-        return ImuSample(self.time_us(), frames.flu_to_frd(accel), frames.flu_to_frd(gyro))
+    def _measure_imu(self, accel_gyro_flu: np.ndarray) -> ImuSample:
+        """IMU sample from (accel, gyro) averaged over the sample interval."""
+        m = self.imu_model.measure(accel_gyro_flu)
+        return ImuSample(self._time_us, frames.flu_to_frd(m[0:3]), frames.flu_to_frd(m[3:6]))
 
     def true_pose_w(self) -> tuple[np.ndarray, np.ndarray]:
         """Position and body-FLU attitude in R_w: for sensor models and scoring, never for control."""
@@ -126,6 +142,7 @@ class SimVehicle:
         q[3:7] = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
         self.data.qvel[:] = 0.0
         mujoco.mj_forward(self.model, self.data)
+        self._pose = self._true_pose()
 
     def on_home_pad(self, radius_m: float = 1.0) -> bool:
         """Ground truth, for the simulated ground crew: resting on (or near: the crew walks over)

@@ -86,6 +86,11 @@ class VisualOdometry:
         """Ground truth (metric) in this sortie's frame R_rho: for scoring the localiser."""
         return frames.rot_z(self._origin_yaw).T @ (np.asarray(position_w) - self._origin_w)
 
+    def has_work(self, time_s: float) -> bool:
+        """Whether :meth:`step` at ``time_s`` would take an image or deliver a sample."""
+        return (self.reset_counter < 0 or time_s >= self._next_sample_s
+                or bool(self._queue) and self._queue[0][0] <= time_s)
+
     def step(self, time_s: float, position_w: np.ndarray, r_w_flu: np.ndarray) -> list[VoSample]:
         """Advance to ``time_s``; returns the samples whose latency has elapsed."""
         p = self.params

@@ -38,7 +38,7 @@ def test_package_imports_follow_the_rules(package):
 
 # Frame conversions and shared constants have one home (dotpaint/frames.py, dotpaint/airframe.py):
 # the tell-tale spellings of a yaw extraction, a heading rotation or gravity appear nowhere else.
-ONE_HOME = {r"atan2\(r\[1, 0\], r\[0, 0\]\)": "dotpaint/frames.py", r"9\.8066?5?\b": "dotpaint/frames.py",
+ONE_HOME = {r"atan2\(r\[1(, |\]\[)0\], r\[0(, |\]\[)0\]\)": "dotpaint/frames.py", r"9\.8066?5?\b": "dotpaint/frames.py",
             r"\[\[c, -s, 0\.0\], \[s, c, 0\.0\]": "dotpaint/frames.py", r"pad_reach_m: float = 0\.3": None}
 
 

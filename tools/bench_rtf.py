@@ -1,34 +1,160 @@
-"""``python -m tools.bench_rtf``: real-time factor of the whole multi-process stack.
+"""``python -m tools.bench_rtf``: how fast the whole multi-process stack runs, and where the time goes.
 
-Runs ``dotpaint run`` (lockstep, all processes on loopback) for each
-localisation and prints simulated time, wall time and their ratio.  A
-benchmark, not a test: run it on an idle machine.
+For the 140-dot flat mission (gt and vo) it runs ``dotpaint run`` (lockstep,
+every process on loopback, signed) alone on the machine and reports the
+real-time factor (RTF: simulated s per wall s, from the mission's start),
+each process's CPU milliseconds per simulated second and peak RSS, and the
+ratio to bare MuJoCo stepping of the same model measured in the same run
+(``sim_bridge.step_bench``: the physical limit).  Then the cost per dot of
+grid drawings of 35, 140 and 560 dots at one spacing (it must stay flat: no
+part of the stack may slow down with the number of dots).  Writes
+``results/bench.md`` (``--out``) with the machine and the commit.
+A benchmark, not a test: run it on an idle machine.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import platform
 import subprocess
 import sys
 import tempfile
+import time
+from dataclasses import dataclass
 from pathlib import Path
+
+from dotpaint.drawing import Dot, save_drawing
+from tools.proc_sampler import TreeSampler
+from tools.provenance import code_provenance
+
+ROLES = ("sim", "mission", "gcs", "run")
+GRID_SPACING_M = 0.10  # about the 140-dot drawing's dot spacing
+GRID_SHAPES = {35: (7, 5), 140: (14, 10), 560: (28, 20)}  # dots: (columns, rows)
+
+
+@dataclass
+class BenchRun:
+    label: str
+    localization: str
+    dots: int
+    sim_time_s: float
+    wall_time_s: float  # from the mission's start (the RTF's clock)
+    total_wall_s: float  # the whole ``dotpaint run``: start-up, mission, results
+    rtf: float
+    usage: dict  # role -> (cpu_s, peak_rss_mb)
+    exit_code: int
+
+
+def cpu_model() -> str:
+    for line in Path("/proc/cpuinfo").read_text().splitlines():
+        if line.startswith("model name"):
+            return line.split(":", 1)[1].strip()
+    return platform.processor() or "unknown"
+
+
+def grid_drawing(path: Path, dots: int) -> Path:
+    """``dots`` on a centred grid of GRID_SPACING_M (the 560-dot one fills most of the wall)."""
+    cols, rows = GRID_SHAPES[dots]
+    x0, z0 = -(cols - 1) * GRID_SPACING_M / 2.0, 1.85 - (rows - 1) * GRID_SPACING_M / 2.0
+    save_drawing(path, [Dot(round(x0 + c * GRID_SPACING_M, 4), round(z0 + r * GRID_SPACING_M, 4))
+                        for r in range(rows) for c in range(cols)])
+    return path
+
+
+def run_once(label: str, localization: str, drawing: str | None, instance: int) -> BenchRun:
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "tools.run", "--localization", localization, "--instance", str(instance),
+               "--out", tmp, "--quiet"] + (["--drawing", drawing] if drawing else [])
+        start = time.monotonic()
+        proc = subprocess.Popen(cmd)
+        sampler = TreeSampler(proc.pid).start()
+        code = proc.wait()
+        total_wall_s = time.monotonic() - start
+        usage = sampler.stop()
+        r = json.loads((Path(tmp) / "report.json").read_text())
+    return BenchRun(label, localization, r["dots_planned"], r["sim_time_s"], r["wall_time_s"], total_wall_s,
+                    r["real_time_factor"], {u.role: (u.cpu_s, u.peak_rss_mb) for u in usage.values()}, code)
+
+
+def step_limit() -> dict:
+    out = subprocess.run([sys.executable, "-m", "sim_bridge.step_bench"], capture_output=True, text=True, check=True)
+    return json.loads(out.stdout)
+
+
+def render(runs: list[BenchRun], grids: list[BenchRun], limit: dict, wall_s: float) -> str:
+    prov = code_provenance()
+    lines = [
+        "# Benchmark: speed of the whole stack",
+        "",
+        f"Made by `python -m tools.bench_rtf` at commit {prov['commit'][:12]}{' (dirty tree)' if prov['dirty'] else ''}, "
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, in {wall_s:.0f} s.",
+        f"Machine: {os.cpu_count()} cores, {cpu_model()}, Python {platform.python_version()}, {platform.system()} "
+        f"{platform.release()}.",
+        "",
+        "Every process is real: the simulator (MuJoCo + the autopilot), the mission computer, the ground station "
+        "and the `dotpaint run` parent, on loopback UDP (signed MAVLink) and zenoh, lockstep at the 2 ms physics "
+        "step, 250 Hz control and IMU, 20 ms frames.  RTF = simulated s / wall s from the mission's start; "
+        "CPU = user + system time of the process per simulated second (sampled from /proc).",
+        "",
+        f"Bare MuJoCo (`mj_step` of the same model, free flight): {limit['mj_step_us']:.1f} µs per 2 ms step, "
+        f"RTF {limit['mj_step_rtf']:.0f} (the physical limit); `SimVehicle.step` of one 4 ms period: "
+        f"{limit['vehicle_step_us']:.1f} µs (RTF {limit['vehicle_step_rtf']:.0f}).",
+        "",
+        "## The 140-dot flat mission",
+        "",
+        "| localization | sim s | wall s | RTF | % of bare MuJoCo | " + " | ".join(
+            f"{r} CPU ms/sim s | {r} peak RSS MB" for r in ROLES) + " | whole run wall s | exit |",
+        "|" + "---|" * (5 + 2 * len(ROLES) + 2),
+    ]
+    for run in runs:
+        cells = []
+        for role in ROLES:
+            cpu_s, rss = run.usage.get(role, (float("nan"), float("nan")))
+            cells += [f"{1000.0 * cpu_s / run.sim_time_s:.1f}", f"{rss:.0f}"]
+        lines.append(f"| {run.localization} | {run.sim_time_s:.0f} | {run.wall_time_s:.1f} | {run.rtf:.1f} | "
+                     f"{100.0 * run.rtf / limit['mj_step_rtf']:.0f} % | " + " | ".join(cells)
+                     + f" | {run.total_wall_s:.1f} | {run.exit_code} |")
+    lines += ["", "## Cost per dot (gt, grid drawings at one spacing)", "",
+              f"Grids of {GRID_SPACING_M * 100:.0f} cm spacing; wall and CPU per dot must not grow with the "
+              "drawing.", "",
+              "| dots | sim s | wall s | RTF | sim s per dot | wall ms per dot | CPU ms per dot (all processes) | "
+              "mission peak RSS MB | exit |", "|---|---|---|---|---|---|---|---|---|"]
+    for run in grids:
+        cpu_s = sum(c for c, _ in run.usage.values())
+        lines.append(f"| {run.dots} | {run.sim_time_s:.0f} | {run.wall_time_s:.1f} | {run.rtf:.1f} | "
+                     f"{run.sim_time_s / run.dots:.2f} | {1000.0 * run.wall_time_s / run.dots:.0f} | "
+                     f"{1000.0 * cpu_s / run.dots:.0f} | {run.usage.get('mission', (0, 0))[1]:.0f} | "
+                     f"{run.exit_code} |")
+    return "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m tools.bench_rtf", description=__doc__)
-    p.add_argument("--drawing", help="drawing CSV (default: the 140-dot drawing)")
+    p = argparse.ArgumentParser(prog="python -m tools.bench_rtf", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--localizations", nargs="+", default=["gt", "vo"])
+    p.add_argument("--grids", type=int, nargs="*", default=sorted(GRID_SHAPES), choices=sorted(GRID_SHAPES),
+                   help="cost-per-dot drawings (none: skip)")
     p.add_argument("--instance", type=int, default=5)
+    p.add_argument("--out", default="results/bench.md")
     args = p.parse_args(argv)
-    print(f"{'localization':<13}{'sim_s':>8}{'wall_s':>8}{'RTF':>7}{'dots':>6}")
+    start = time.monotonic()
+    limit = step_limit()
+    runs = []
     for loc in args.localizations:
-        with tempfile.TemporaryDirectory() as tmp:
-            cmd = [sys.executable, "-m", "tools.run", "--localization", loc, "--instance", str(args.instance),
-                   "--out", tmp, "--quiet"] + (["--drawing", args.drawing] if args.drawing else [])
-            subprocess.run(cmd, check=False)
-            r = json.loads((Path(tmp) / "report.json").read_text())
-            print(f"{loc:<13}{r['sim_time_s']:8.0f}{r['wall_time_s']:8.1f}{r['real_time_factor']:7.1f}{r['dots_painted']:6d}")
-    return 0
+        runs.append(run_once(f"140 {loc}", loc, None, args.instance))
+        print(f"{loc}: RTF {runs[-1].rtf:.1f}", flush=True)
+    grids = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for dots in args.grids:
+            grids.append(run_once(f"grid {dots}", "gt", str(grid_drawing(Path(tmp) / f"grid{dots}.csv", dots)),
+                                  args.instance))
+            print(f"grid {dots}: RTF {grids[-1].rtf:.1f}", flush=True)
+    md = render(runs, grids, limit, time.monotonic() - start)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(md)
+    print(md)
+    return 0 if all(r.exit_code == 0 for r in runs + grids) else 1
 
 
 if __name__ == "__main__":

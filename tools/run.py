@@ -45,6 +45,7 @@ from dotpaint.scenario import BUILTIN, ScenarioError, load_scenario
 from dotpaint.wall import PROJECTIONS
 from tools import results
 from tools.faults import Flood, LossyRelay, PhaseFault
+from tools.provenance import run_provenance
 
 STOP_GRACE_S = 5.0
 HOSTILE_RATE_HZ = 20_000  # hostile frames per second and port (--hostile)
@@ -177,7 +178,8 @@ def check_inputs(args: argparse.Namespace):
             if getattr(args, option[2:].replace("-", "_")) is None:
                 raise InputError(f"{file_world.source}: [{section}] {key}: {str(exc).split(': ', 1)[1]}") from None
     world = (file_world.overridden("placement", gamma_deg=args.gamma, delta_x_m=args.delta_x, delta_y_m=args.delta_y)
-             .overridden("wall", projection=args.projection))
+             .overridden("wall", projection=args.projection)
+             .overridden("battery", capacity_mah=args.battery_capacity, swap_time_s=args.swap_time))
     args.gamma, args.delta_x, args.delta_y = world.placement.gamma_deg, world.placement.delta_x_m, world.placement.delta_y_m
     args.projection = world.wall.projection
     wall = world.wall_geometry()
@@ -297,6 +299,7 @@ def main(argv: list[str] | None = None) -> int:
     sim_time_s = state.status.time_s
     results.write_dots_csv(out / "dots.csv", score)
     report = results.write_report(out / "report.json", score, state.estimate, {
+        "provenance": run_provenance(vars(args), world, args.drawing),
         "sim_time_s": sim_time_s, "wall_time_s": wall_time_s,
         "real_time_factor": sim_time_s / wall_time_s if wall_time_s > 0 else math.nan,
         "scenario": args.scenario, "gamma_deg": args.gamma, "seed": args.seed, "estimator": args.estimator,
