@@ -18,7 +18,7 @@ from typing import BinaryIO
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from dotpaint.mavlink_udp import bind_udp, enable_signing, new_parser, parse_datagram, receive_all
+from dotpaint.mavlink_udp import bind_udp, enable_signing, new_parser, pack_message, parse_datagram, receive_all
 from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID
 
 UNSIGNED_ALLOWED = frozenset({mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
@@ -99,7 +99,7 @@ class UdpLink:
         self._outbox.append((msg, mav or self.mav))
 
     def _pack(self, msg: mavlink.MAVLink_message, mav: mavlink.MAVLink | None = None) -> bytes:
-        packed = msg.pack(mav or self.mav)
+        packed = pack_message(mav or self.mav, msg)
         if self.tlog is not None:
             self.tlog.write(packed)
         return packed

@@ -7,6 +7,9 @@
 - Signing (pymavlink's) with the signature checked *before* the replay
   timestamp is recorded: pymavlink records first, so one forged frame with a
   far-future timestamp would make every genuine frame of that stream a replay.
+- Messages are packed by a direct path too (:func:`pack_message`, the same
+  bytes as pymavlink's ``pack``), which also counts the sequence number as
+  ``MAVLink.send`` does: PX4 and MAVSDK read packet loss from it.
 - Well-formed MAVLink 2 frames are decoded by a direct path (header, CRC,
   signature, then the message class's own struct), three times faster than
   pymavlink's byte-by-byte parser; everything else (MAVLink 1, garbage, torn
@@ -19,6 +22,7 @@ import errno
 import functools
 import hashlib
 import socket
+import struct
 import time
 import types
 from pathlib import Path
@@ -170,6 +174,49 @@ def _decode_frame(mav: mavlink.MAVLink, data: bytes, start: int, payload_len: in
     msg._crc = crc
     msg._header = mavlink.MAVLink_header(msg_id, data[start + 2], data[start + 3], payload_len, data[start + 4], *src)
     return msg
+
+
+_HEADER = struct.Struct("<BBBBBBBHB")
+_CRC = struct.Struct("<H")
+_SIGN_STAMP = struct.Struct("<BQ")
+
+
+@functools.cache
+def _pack_plan(msgtype: type) -> tuple[tuple[str, int], ...]:
+    """The payload's fields in wire order: (attribute, array length; 0 for a scalar or a string,
+    whose raw bytes pymavlink keeps in ``_NAME_raw``)."""
+    types = dict(zip(msgtype.fieldnames, msgtype.fieldtypes))
+    return tuple((f"_{name}_raw", 0) if types[name] == "char" else (name, n)
+                 for name, n in zip(msgtype.ordered_fieldnames, msgtype.array_lengths))
+
+
+def pack_message(mav: mavlink.MAVLink, msg: mavlink.MAVLink_message) -> bytes:
+    """``msg`` as MAVLink 2 bytes from ``mav`` (its ids, sequence and signing), as ``mav.send`` packs it."""
+    msgtype = type(msg)
+    values = []
+    for name, n in _pack_plan(msgtype):
+        value = getattr(msg, name)
+        if n:
+            values.extend(value[:n])
+        else:
+            values.append(value)
+    payload = msgtype.unpacker.pack(*values)
+    length = len(payload)
+    while length > 1 and payload[length - 1] == 0:  # MAVLink 2 trims trailing zeros
+        length -= 1
+    signing = mav.signing
+    signed = signing.sign_outgoing
+    msg_id = msgtype.id
+    frame = bytearray(_HEADER.pack(_MAGIC, length, _SIGNED if signed else 0, 0, mav.seq, mav.srcSystem,
+                                   mav.srcComponent, msg_id & 0xFFFF, msg_id >> 16))
+    frame += payload[:length]
+    frame += _CRC.pack(mavlink.x25crc(frame[1:] + bytes((msgtype.crc_extra,))).crc)
+    if signed:
+        frame += _SIGN_STAMP.pack(signing.link_id, signing.timestamp)[:7]
+        frame += hashlib.sha256(signing.secret_key + frame).digest()[:6]
+        signing.timestamp += 1
+    mav.seq = (mav.seq + 1) % 256
+    return bytes(frame)
 
 
 def parse_datagram(mav: mavlink.MAVLink, data: bytes) -> list[mavlink.MAVLink_message]:

@@ -16,7 +16,8 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from dotpaint.mavlink_udp import bind_udp, enable_signing, new_parser, parse_datagram, receive_all  # noqa: E402
+from dotpaint.mavlink_udp import (bind_udp, enable_signing, new_parser, pack_message, parse_datagram,  # noqa: E402
+                                  receive_all)
 from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID  # noqa: E402
 
 PEER_SILENT_S = 2.0
@@ -63,7 +64,7 @@ class VehicleLink:
         if self.peer is None:
             return  # nobody heard yet: nowhere to answer
         try:
-            self.sock.sendto(msg.pack(self.mav), self.peer)
+            self.sock.sendto(pack_message(self.mav, msg), self.peer)
         except (ConnectionRefusedError, BlockingIOError):
             pass  # UDP semantics
 

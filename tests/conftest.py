@@ -42,3 +42,15 @@ def processes(tmp_path):
 
 def run_dotpaint(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "tools.cli", *args], capture_output=True, text=True, timeout=timeout)
+
+
+def run_dotpaint_all(arg_lists: list[list[str]], timeout: float = 300) -> list[subprocess.CompletedProcess]:
+    """Several ``dotpaint`` commands at once (each on its own instance): a module's missions in
+    parallel, the way a campaign runs them."""
+    procs = [subprocess.Popen([sys.executable, "-m", "tools.cli", *args], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for args in arg_lists]
+    done = []
+    for args, p in zip(arg_lists, procs):
+        out, err = p.communicate(timeout=timeout)
+        done.append(subprocess.CompletedProcess([sys.executable, "-m", "tools.cli", *args], p.returncode, out, err))
+    return done

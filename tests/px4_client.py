@@ -19,6 +19,7 @@ class Client:
         self.last: dict[str, object] = {}
         self.statustexts: list[str] = []
         self.backlog: collections.deque = collections.deque(maxlen=5000)  # received, not yet waited for
+        self.sim_s = 0.0  # the vehicle's clock (time_boot_ms of its telemetry): test windows run on it
         self.wait(lambda: self.last.get("HEARTBEAT") is not None, 15, "no heartbeat")
 
     @classmethod
@@ -36,6 +37,8 @@ class Client:
                 self.statustexts.append(msg.text)
             if kind != "HEARTBEAT" or msg.get_srcComponent() == 1:
                 self.last[kind] = msg
+            if msg.get_srcComponent() == 1 and hasattr(msg, "time_boot_ms"):
+                self.sim_s = max(self.sim_s, msg.time_boot_ms * 1e-3)
             self.backlog.append(msg)
             yield msg
             msg = self.conn.recv_match(blocking=False)
@@ -107,6 +110,11 @@ class Client:
         self.drain()
         self.conn.mav.param_set_send(1, 1, name.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32)
         return self.wait_msg("PARAM_VALUE", cond=lambda m: m.param_id == name).param_value
+
+    def for_sim_s(self, seconds: float):
+        """A predicate: true once the vehicle's clock has run ``seconds`` from now."""
+        end = self.sim_s + seconds
+        return lambda: self.sim_s >= end
 
     def stream(self, until, timeout: float, what: str, **setpoint) -> None:
         """Keep streaming a setpoint (about 50 Hz wall) until ``until()``."""

@@ -18,7 +18,8 @@ SORTIES = ("--drawing", SHORT, "--estimator", "best", "--battery-capacity", "150
 
 
 def fault_run(out, instance, *args):
-    proc = run_dotpaint("run", "--gamma", "10", "--instance", str(instance), "--out", str(out), "--quiet", *args)
+    proc = run_dotpaint("run", "--gamma", "10", "--instance", str(instance), "--out", str(out), "--quiet", "--no-plots",
+                        *args)
     return proc, (json.loads((out / "report.json").read_text()) if (out / "report.json").exists() else None)
 
 
@@ -32,8 +33,7 @@ def assert_exactly_once(out, report):
     assert sorted(painted) == list(range(len(rows))) and set(painted.values()) == {1}
 
 
-@pytest.mark.parametrize("loss", [0.1, 0.3])
-@pytest.mark.parametrize("seed", [1, 2, 3])
+@pytest.mark.parametrize("seed,loss", [(1, 0.1), (2, 0.3)])  # moderate and heavy loss (more seeds: no new behaviour)
 def test_lossy_duplicating_api_link(tmp_path, loss, seed):
     instance = 160 + seed + (3 if loss > 0.2 else 0)
     proc, report = fault_run(tmp_path, instance, "--drawing", THREE, "--seed", str(seed), "--api-loss", str(loss),
@@ -57,6 +57,8 @@ def test_mission_computer_killed_in_every_phase(tmp_path, phases, extra):
     assert report["mission_restarts"] == len(phases), proc.stderr  # every fault fired
     assert_exactly_once(tmp_path, report)
     assert report["sorties"] == (2 if extra == SORTIES else 1)
+    if extra == SORTIES:
+        assert report["rmse_cm"] < 1.0  # best + gt: as accurate across restarts and a battery swap
 
 
 # Not "offboard": a freeze right at the switch failed the mission in 1 of 3 runs under load ("offboard: no

@@ -1,5 +1,7 @@
 """The autopilot and the mission computer as MAVLink peers on real UDP sockets."""
+import math
 import os
+import random
 import time
 
 import pytest
@@ -12,6 +14,8 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 from conftest import FIXTURES  # noqa: E402
 from dotpaint import bus, mission_items  # noqa: E402
 from dotpaint.drawing import Dot, load_drawing  # noqa: E402
+from dotpaint.mavlink_udp import (_parse_with_pymavlink, enable_signing, new_parser, pack_message,  # noqa: E402
+                                  parse_datagram)
 from dotpaint.px4 import LinkPorts, Px4Mode  # noqa: E402
 from tools import gcs  # noqa: E402
 
@@ -98,3 +102,53 @@ def test_autopilot_identity_commands_and_takeoff(processes):
     assert ext.landed_state == mavlink.MAV_LANDED_STATE_IN_AIR
     for kind in ("HIGHRES_IMU", "ATTITUDE_QUATERNION", "SYS_STATUS", "BATTERY_STATUS"):
         assert conn.recv_match(type=kind, blocking=True, timeout=3) is not None, kind
+
+
+def _codec_messages(mav):
+    return [mav.highres_imu_encode(123, 1.0, 2.0, 3.0, 0.1, 0.2, 0.3, 0, 0, 0, 0, 0, 0, 25.0, 0x3F, 0),
+            mav.attitude_quaternion_encode(5, 1, 0, 0, 0, 0.1, 0.2, 0.3, [0.0] * 4),
+            mav.statustext_encode(4, b"hello world"), mav.statustext_encode(4, b""),
+            mav.odometry_encode(1, 1, 1, 1.0, 2.0, 3.0, [1, 0, 0, 0], 0.1, 0.2, 0.3, 0, 0, 0, [math.nan] * 21,
+                                [0.5] * 21, 0, 0, 0),
+            mav.heartbeat_encode(2, 12, 1, 0, 3), mav.param_value_encode(b"MPC_XY_P", 1.5, 9, 100, 3),
+            mav.system_time_encode(0, 0), mav.mission_item_int_encode(1, 1, 3, 0, 16, 0, 1, 0, 0, 0, 0, 1, 2, 3.0, 0)]
+
+
+@pytest.mark.parametrize("signed", [False, True])
+def test_direct_codec_is_pymavlinks_on_good_and_corrupt_datagrams(signed):
+    """pack_message gives pymavlink's bytes and counts the sequence; parse_datagram gives pymavlink's
+    messages for any datagram: well-formed, bit-flipped, torn, or with garbage inserted."""
+    key = b"k" * 32
+    ours, theirs = mavlink.MAVLink(None, 1, 1), mavlink.MAVLink(None, 1, 1)
+    if signed:
+        enable_signing(ours, key)
+        enable_signing(theirs, key)
+        theirs.signing.timestamp = ours.signing.timestamp
+    rng = random.Random(7)
+    messages = _codec_messages(theirs)
+    for _ in range(200):
+        msg = rng.choice(messages)
+        assert pack_message(ours, msg) == msg.pack(theirs)
+        theirs.seq = (theirs.seq + 1) % 256
+    assert ours.seq == 200 % 256
+    for trial in range(1500):
+        data = bytearray(b"".join(pack_message(ours, rng.choice(messages)) for _ in range(rng.randint(1, 6))))
+        for _ in range(rng.randint(0, 3) if trial % 2 else 0):
+            j = rng.randrange(len(data)) if data else 0
+            what = rng.random()
+            if what < 0.4 and data:
+                data[j] ^= 1 << rng.randrange(8)
+            elif what < 0.7:
+                del data[j:]
+            else:
+                data[j:j] = bytes(rng.randrange(256) for _ in range(rng.randint(1, 5)))
+        rx_fast, rx_slow = new_parser(1, 191), new_parser(1, 191)
+        if signed:
+            for rx in (rx_fast, rx_slow):
+                enable_signing(rx, key, frozenset({mavlink.MAVLINK_MSG_ID_HEARTBEAT}))
+                rx.signing.timestamp = ours.signing.timestamp - 10_000
+        fast = parse_datagram(rx_fast, bytes(data))
+        slow = _parse_with_pymavlink(rx_slow, bytes(data))
+        view = lambda ms: [(m.get_type(), m.get_srcSystem(), m.get_srcComponent(), m.get_seq(), m.get_signed(),
+                            bytes(m.get_msgbuf()), str(m.to_dict())) for m in ms]
+        assert view(fast) == view(slow), trial

@@ -71,10 +71,10 @@ def test_set_message_interval_changes_and_stops_a_stream(vehicle):
     assert c.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_ATTITUDE, 40000) == 0
     assert sim_rate_hz(c, "ATTITUDE") == pytest.approx(25, rel=0.2)
     assert c.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_ATTITUDE, -1) == 0
-    time.sleep(0.3)
-    list(c.pump())
-    with pytest.raises(AssertionError):
-        c.wait_msg("ATTITUDE", timeout=0.5)
+    c.wait(c.for_sim_s(0.2), 10, "0.2 s of vehicle time")  # what was sent before the command has arrived
+    c.drain()
+    c.wait(c.for_sim_s(2.0), 10, "2 s of vehicle time")  # at 10 Hz that would have been 20
+    assert not [m for m in c.backlog if m.get_type() == "ATTITUDE"]
     assert c.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 99999, 1000) == mavlink.MAV_RESULT_DENIED
 
 
@@ -129,24 +129,18 @@ def test_takeoff_offboard_position_velocity_and_rtl(vehicle):
     c.setpoint(1.5, -1.0, -2.5)
     assert c.set_mode(Px4Mode.OFFBOARD) == 0
     c.stream(lambda: c.mode == Px4Mode.OFFBOARD, 3, "offboard", x=1.5, y=-1.0, z=-2.5, yaw=0.5)
-    end = time.monotonic() + 2.0  # 16 s simulated: settled
-    c.stream(lambda: time.monotonic() > end, 5, "hold", x=1.5, y=-1.0, z=-2.5, yaw=0.5)
+    c.stream(c.for_sim_s(16.0), 30, "16 s of vehicle time holding", x=1.5, y=-1.0, z=-2.5, yaw=0.5)
     x, y, z = c.position()
     assert (x, y, z) == pytest.approx((1.5, -1.0, -2.5), abs=0.1)
     c.drain()
     q = c.wait_msg("ATTITUDE_QUATERNION")
     assert frames.euler_zyx_of_rotmat(frames.quat_wxyz_to_rotmat([q.q1, q.q2, q.q3, q.q4]))[2] == pytest.approx(0.5, abs=0.05)
-    t_end = time.monotonic() + 1.0
-    while time.monotonic() < t_end:
-        c.setpoint(vx=0.5, velocity=True, yaw=0.5)
-        list(c.pump(0.02))
+    c.stream(c.for_sim_s(8.0), 30, "8 s of vehicle time at 0.5 m/s", vx=0.5, velocity=True, yaw=0.5)
     c.drain()
     assert c.wait_msg("LOCAL_POSITION_NED").vx == pytest.approx(0.5, abs=0.1)
     # body-frame velocity: forward along the 0.5 rad heading
-    t_end = time.monotonic() + 1.0
-    while time.monotonic() < t_end:
-        c.setpoint(vx=0.4, velocity=True, yaw=0.5, frame=mavlink.MAV_FRAME_BODY_NED)
-        list(c.pump(0.02))
+    c.stream(c.for_sim_s(8.0), 30, "8 s of vehicle time, body frame", vx=0.4, velocity=True, yaw=0.5,
+             frame=mavlink.MAV_FRAME_BODY_NED)
     c.drain()
     m = c.wait_msg("LOCAL_POSITION_NED")
     assert math.atan2(m.vy, m.vx) == pytest.approx(0.5, abs=0.15)

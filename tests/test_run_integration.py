@@ -52,7 +52,7 @@ def test_lockstep_runs_are_deterministic(tmp_path):
     for instance in (4, 5):
         out = tmp_path / f"r{instance}"
         proc = run_dotpaint("run", "--gamma", "-10", "--seed", "7", "--drawing", str(FIXTURES / "three_dots.csv"),
-                            "--instance", str(instance), "--out", str(out), "--quiet")
+                            "--instance", str(instance), "--out", str(out), "--quiet", "--no-plots")
         assert proc.returncode == 0, proc.stderr
         outs.append((out / "dots.csv").read_text())
     assert outs[0] == outs[1]
@@ -72,23 +72,11 @@ def test_no_estimation_misses_by_more_at_ten_degrees(short_run, tmp_path):
     _, out_paper = short_run
     out = tmp_path / "none"
     proc = run_dotpaint("run", "--gamma", "10", "--estimator", "none", "--seed", "1", "--drawing",
-                        str(FIXTURES / "short_drawing.csv"), "--instance", "7", "--out", str(out), "--quiet")
+                        str(FIXTURES / "short_drawing.csv"), "--instance", "7", "--out", str(out), "--quiet", "--no-plots")
     assert proc.returncode == 0, proc.stderr
     none = json.loads((out / "report.json").read_text())["rmse_cm"]
     paper = json.loads((out_paper / "report.json").read_text())["rmse_cm"]
     assert none > paper and math.isfinite(paper)
-
-
-def test_low_battery_sortie_swaps_and_resumes(tmp_path):
-    out = tmp_path / "sorties"
-    proc = run_dotpaint("run", "--gamma", "10", "--estimator", "best", "--drawing", str(FIXTURES / "short_drawing.csv"),
-                        "--battery-capacity", "150", "--instance", "8", "--out", str(out), "--quiet")
-    assert proc.returncode == 0, proc.stderr
-    report = json.loads((out / "report.json").read_text())
-    assert report["sorties"] >= 2 and report["exactly_once"]
-    assert report["rmse_cm"] < 1.0  # best + gt
-    rows = list(csv.DictReader(open(out / "dots.csv")))
-    assert len(rows) == 14 and all(r["painted"] == "1" for r in rows)  # two registration dots for best
 
 
 def test_vo_mission_flies_on_board_localisation_only(tmp_path):

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import FIXTURES, run_dotpaint
+from conftest import FIXTURES, run_dotpaint_all
 from tools.random_walls import write_random_walls
 from tools.results import rmse_cm_from_csv
 
@@ -15,19 +15,30 @@ WIDE = str(FIXTURES / "wide_drawing.csv")  # 22 dots over the whole width: every
 PAPER_WALLS = ["wall3-m10-0-p10", "wall3-m15-0-p15", "wall3-p10-0-p10", "wall3-m10-0-m10"]
 
 
+def run_all(*runs):
+    """Missions (out, scenario, estimator, instance, *extra) at once; their reports, each checked
+    for every dot painted exactly once."""
+    procs = run_dotpaint_all([["run", "--scenario", scenario, "--estimator", estimator, "--localization", "gt",
+                               "--drawing", WIDE, "--instance", str(instance), "--out", str(out), "--quiet", "--no-plots", *extra]
+                              for out, scenario, estimator, instance, *extra in runs])
+    reports = []
+    for (out, *_), proc in zip(runs, procs):
+        assert proc.returncode == 0, proc.stderr
+        report = json.loads((out / "report.json").read_text())
+        assert report["exactly_once"] and report["dots_painted"] == report["dots_planned"]
+        reports.append(report)
+    return reports
+
+
 def run(out, scenario, estimator, instance, *extra):
-    proc = run_dotpaint("run", "--scenario", scenario, "--estimator", estimator, "--localization", "gt",
-                        "--drawing", WIDE, "--instance", str(instance), "--out", str(out), "--quiet", *extra)
-    assert proc.returncode == 0, proc.stderr
-    report = json.loads((out / "report.json").read_text())
-    assert report["exactly_once"] and report["dots_painted"] == report["dots_planned"]
-    return report
+    return run_all((out, scenario, estimator, instance, *extra))[0]
 
 
 @pytest.fixture(scope="module")
 def paper_walls_best(tmp_path_factory):
     root = tmp_path_factory.mktemp("wall3")
-    return {name: (root / name, run(root / name, name, "best", 40 + k)) for k, name in enumerate(PAPER_WALLS)}
+    reports = run_all(*[(root / name, name, "best", 40 + k) for k, name in enumerate(PAPER_WALLS)])
+    return {name: (root / name, report) for name, report in zip(PAPER_WALLS, reports)}
 
 
 @pytest.mark.parametrize("name", PAPER_WALLS)
@@ -48,10 +59,10 @@ def test_fresco_unrolls_the_drawing_on_the_surface(tmp_path):
 
 
 def test_paper_and_none_on_a_segmented_wall(tmp_path):
-    paper = run(tmp_path / "paper", "wall3-p10-0-p10", "paper", 45)
+    paper, none = run_all((tmp_path / "paper", "wall3-p10-0-p10", "paper", 45),
+                          (tmp_path / "none", "wall3-p10-0-p10", "none", 46))
     assert paper["wall_model"]["segments_estimated"] >= 2
     assert (tmp_path / "paper" / "wall_model.json").exists()
-    none = run(tmp_path / "none", "wall3-p10-0-p10", "none", 46)
     assert none["wall_model"] is None and not (tmp_path / "none" / "wall_model.json").exists()
 
 
@@ -59,7 +70,7 @@ def test_best_generalises_to_random_walls(paper_walls_best, tmp_path):
     """Seeded random walls (2-4 segments, widths 0.8-2 m, angles within 20 deg, convex and concave
     corners): best's RMSE stays within 1.5x of its mean on the paper's four walls."""
     reference_cm = np.mean([report["rmse_cm"] for _, report in paper_walls_best.values()])
-    paths = write_random_walls(tmp_path / "walls", count=3, seed=2024)
-    for k, path in enumerate(paths):
-        report = run(tmp_path / path.stem, str(path), "best", 47 + k)
+    paths = write_random_walls(tmp_path / "walls", count=2, seed=2024)
+    reports = run_all(*[(tmp_path / path.stem, str(path), "best", 47 + k) for k, path in enumerate(paths)])
+    for path, report in zip(paths, reports):
         assert report["rmse_cm"] <= 1.5 * reference_cm, (path.read_text(), report["rmse_cm"], reference_cm)

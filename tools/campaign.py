@@ -6,7 +6,10 @@ three-segment walls (scenarios ``wall3-*``).  Each row x case x seed is one
 ports), with progress; ``tableN.md`` gets the mean and spread of the dot
 RMSE beside the paper's table.  A case is ESTIMATOR+LOCALIZATION, e.g.
 ``paper+vo`` (the paper's "estimation and PTAM"), ``paper+gt``, ``none+gt``,
-``best+vo``, ``best+gt``.  Finished runs are kept: a campaign resumes.
+``best+vo``, ``best+gt``.  Finished runs are kept: a campaign resumes, but
+only runs whose provenance (report.json: commit and tree, packages, every
+argument, the effective scenario and drawing) is what it would run now;
+anything else is run again.  ``--jobs`` defaults to the number of cores.
 """
 from __future__ import annotations
 
@@ -14,12 +17,17 @@ import argparse
 import itertools
 import json
 import math
+import os
 import statistics
 import subprocess
 import sys
+import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
+
+from tools import run as dotpaint_run
+from tools.provenance import run_provenance, same_run
 
 # The paper's tables (cm): row -> (estimation+PTAM, estimation+GT, none+GT)
 PAPER_TABLE_1 = {0: (8.09, 5.67, 4.81), 10: (15.71, 4.67, 15.79), -10: (15.51, 7.71, 14.49),
@@ -60,8 +68,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--scenarios", nargs="+", default=[], metavar="FILE",
                    help="table 2 rows from these scenario files instead of the paper's four walls")
     p.add_argument("--cases", nargs="+", default=CASES)
+    p.add_argument("--drawing", help="drawing CSV for every run (default: the 140-dot drawing)")
     p.add_argument("--seeds", type=int, nargs="+", default=[1])
-    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                   help="runs at once (default: the cores; a run's processes take turns in lockstep)")
     p.add_argument("--out", default="runs/campaign")
     p.add_argument("--first-instance", type=int, default=30)
     p.add_argument("--render-only", action="store_true", help="run nothing: tabulate what --out holds")
@@ -75,23 +85,36 @@ def run_folder(out: Path, row: Row, case: str, seed: int) -> Path:
     return out / f"{row.folder}_{estimator}_{localization}_s{seed}"
 
 
+def run_argv(out: Path, instance: int, row: Row, case: str, seed: int) -> list[str]:
+    estimator, localization = case.split("+")
+    return [*row.run_args, "--estimator", estimator, "--localization", localization, "--seed", str(seed),
+            "--instance", str(instance), "--out", str(run_folder(out, row, case, seed)), "--quiet"]
+
+
+def expected_provenance(argv: list[str]) -> dict:
+    """The provenance a run of ``argv`` would record with the code as it is now."""
+    args = dotpaint_run.parse_args(argv)
+    world, _, _ = dotpaint_run.resolve_inputs(args)
+    return json.loads(json.dumps(run_provenance(vars(args), world, args.drawing)))
+
+
 def finished(out: Path, row: Row, case: str, seed: int) -> dict | None:
-    """The result of an earlier campaign into the same folder, if that run completed."""
+    """The result of an earlier run into the same folder, if it completed with the code and
+    inputs this campaign would use now (else it is stale: run it again)."""
     path = run_folder(out, row, case, seed) / "report.json"
     if not path.exists():
         return None
     report = json.loads(path.read_text())
-    if report.get("phase") != "complete":
+    if report.get("phase") != "complete" or not same_run(report.get("provenance"),
+                                                          expected_provenance(run_argv(out, 0, row, case, seed))):
         return None
     return {**report, "row": row.label, "case": case, "seed": seed, "exit": 0 if report.get("exactly_once") else 1}
 
 
 def run_one(out: Path, instance: int, row: Row, case: str, seed: int) -> dict:
-    estimator, localization = case.split("+")
     folder = run_folder(out, row, case, seed)
-    proc = subprocess.run([sys.executable, "-m", "tools.run", *row.run_args, "--estimator", estimator,
-                           "--localization", localization, "--seed", str(seed), "--instance", str(instance),
-                           "--out", str(folder), "--quiet"], capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "tools.run", *run_argv(out, instance, row, case, seed)],
+                          capture_output=True, text=True)
     report_path = folder / "report.json"
     report = json.loads(report_path.read_text()) if report_path.exists() else {}
     return {**report, "row": row.label, "case": case, "seed": seed, "exit": proc.returncode}
@@ -125,19 +148,39 @@ def wall_model_value(key: str, scale: float = 1.0):
     return value
 
 
+def _values(results: list[dict], key: str) -> str:
+    values = sorted({json.dumps(r.get(key)) for r in results if r.get(key) is not None})
+    return ", ".join(json.loads(v) if isinstance(json.loads(v), str) else v for v in values) or "n/a"
+
+
+def provenance_line(results: list[dict]) -> str:
+    """Which code made the runs (from their report.json), and how many runs each cell holds."""
+    commits = sorted({(r.get("provenance") or {}).get("commit", "unknown")[:12]
+                      + (" (dirty)" if (r.get("provenance") or {}).get("dirty") else "") for r in results})
+    per_cell: dict[tuple, int] = {}
+    for r in results:
+        per_cell[(r["row"], r["case"])] = per_cell.get((r["row"], r["case"]), 0) + 1
+    counts = sorted(set(per_cell.values()))
+    return (f"Runs: {len(results)}, made at commit {', '.join(commits) or 'n/a'}; runs per cell: "
+            f"{'/'.join(map(str, counts)) or 'n/a'}; seeds {_values(results, 'seed')}.")
+
+
 def render(args: argparse.Namespace, rows: list[Row], results: list[dict]) -> str:
-    seeds = ", ".join(map(str, args.seeds))
+    dots = _values(results, "dots_planned")
+    delta = sorted({(r.get("provenance") or {}).get("run_args", {}).get("delta_y") for r in results} - {None})
+    delta_text = ", ".join(f"[0, {d:g}, 0]" for d in delta) or "n/a"
     if args.table == 1:
         head = "γ (deg)"
-        md = (f"RMSE of dot positions (cm), mean ± std over seeds {seeds}; flat wall, delta = [0, -1.1, 0] m, "
-              f"141 dots (142 for best).\n\n")
+        md = (f"RMSE of dot positions (cm), mean ± std over the seeds; flat wall, delta = {delta_text} m, "
+              f"{dots} dots planned.\n\n")
     else:
         head = "angles (deg)"
         projection = args.projection or "viewer"
         walls = ("the scenario files named" if args.scenarios else
                  "three-segment walls (widths 2.0, 1.2, 2.0 m, corners at x ~ ±0.6 m)")
-        md = (f"RMSE of dot positions (cm), mean ± std over seeds {seeds}; {walls}, placement as assumed, "
-              f"delta = [0, -1.1, 0] m, {projection} projection, 140 drawing dots.\n\n")
+        md = (f"RMSE of dot positions (cm), mean ± std over the seeds; {walls}, placement as assumed, "
+              f"delta = {delta_text} m, {projection} projection, {dots} dots planned.\n\n")
+    md += provenance_line(results) + "\n\n"
     md += table(results, args.cases, rows, head)
     md += "\nLocaliser error at contacts (RMSE, cm):\n\n" + table(
         results, args.cases, rows, head, lambda r: r.get("localizer_rmse_cm"), with_paper=False)
@@ -163,6 +206,8 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows = table_rows(args.table, args.gammas, args.projection, args.scenarios)
+    if args.drawing:
+        rows = [Row(r.label, r.folder, (*r.run_args, "--drawing", args.drawing), r.paper) for r in rows]
     grid = []
     results = []
     for row, c, sd in itertools.product(rows, args.cases, args.seeds):
@@ -173,16 +218,21 @@ def main(argv: list[str] | None = None) -> int:
             results.append(done)
     if args.render_only:
         grid = []
-    print(f"{len(results)} runs already done in {out}, {len(grid)} to run", flush=True)
+    print(f"{len(results)} runs already done in {out} with this code, {len(grid)} to run, {args.jobs} at a time",
+          flush=True)
+    start = time.monotonic()
     with ThreadPoolExecutor(args.jobs) as pool:
         futures = [pool.submit(run_one, out, args.first_instance + i, row, c, sd) for i, (row, c, sd) in enumerate(grid)]
         for n, fut in enumerate(as_completed(futures), start=1):
             r = fut.result()
             results.append(r)
             (out / "results.json").write_text(json.dumps(results, indent=2))  # as it goes
-            print(f"[{n}/{len(grid)}] {r['row']} {r['case']} seed={r['seed']}: "
-                  f"rmse={r.get('rmse_cm', float('nan')):.2f} cm exit={r['exit']} rtf={r.get('real_time_factor', 0):.1f}",
-                  flush=True)
+            elapsed_s = time.monotonic() - start
+            print(f"[{n}/{len(grid)} {elapsed_s:5.0f} s, ETA {elapsed_s / n * (len(grid) - n):4.0f} s] {r['row']} "
+                  f"{r['case']} seed={r['seed']}: rmse={r.get('rmse_cm', float('nan')):.2f} cm exit={r['exit']} "
+                  f"rtf={r.get('real_time_factor', 0):.1f}", flush=True)
+    if grid:
+        print(f"{len(grid)} runs in {time.monotonic() - start:.0f} s wall", flush=True)
     (out / "results.json").write_text(json.dumps(results, indent=2))
     md = render(args, rows, results)
     (out / (f"table{args.table}.md" if not args.scenarios else "scenarios.md")).write_text(md)

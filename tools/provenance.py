@@ -66,6 +66,20 @@ def scenario_sha256(scenario: Scenario) -> str:
     return hashlib.sha256(json.dumps(asdict(scenario), sort_keys=True, default=str).encode()).hexdigest()
 
 
+PLACE_ARGS = ("instance", "out", "quiet", "timeout", "no_plots")  # where and how a run is watched, not what it computes
+
+
+def same_run(recorded: dict | None, expected: dict) -> bool:
+    """Whether a report's provenance is the run ``expected`` describes: same code (commit, tree,
+    packages), same arguments apart from :data:`PLACE_ARGS`, same scenario and drawing."""
+    if not recorded:
+        return False
+    def what(record: dict) -> dict:
+        args = {k: v for k, v in record.get("run_args", {}).items() if k not in PLACE_ARGS}
+        return {**{k: v for k, v in record.items() if k != "run_args"}, "run_args": args}
+    return what(recorded) == what(expected)
+
+
 def run_provenance(run_args: dict, scenario: Scenario, drawing: str | Path) -> dict:
     """The record a run's report.json carries: the code, every argument (after the scenario's defaults
     filled them in), the effective scenario and the drawing."""

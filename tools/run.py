@@ -84,6 +84,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--hostile", type=int, default=0, metavar="N",
                    help="fault: send N hostile MAVLink frames at every MAVLink port during the mission")
     p.add_argument("--quiet", action="store_true")
+    p.add_argument("--no-plots", action="store_true",
+                   help="skip drawing.png, estimates.png and errors.png (about 1 s of CPU per run, e.g. in sweeps)")
     return p.parse_args(argv)
 
 
@@ -153,7 +155,15 @@ def write_key(path: Path) -> None:
 
 
 def check_inputs(args: argparse.Namespace):
-    """Everything the run needs, refused before anything starts; returns (scenario, wall, faults)."""
+    """Everything the run needs, refused before anything starts (ports too); returns (scenario, wall, faults)."""
+    world, wall, faults = resolve_inputs(args)
+    check_free(list(instance_ports(args.instance).values()), args.instance)
+    return world, wall, faults
+
+
+def resolve_inputs(args: argparse.Namespace):
+    """The run's effective scenario, wall and faults from its arguments (the scenario's defaults
+    filled into ``args``); :class:`InputError` and friends for anything refused."""
     for option in ("gamma", "delta_x", "delta_y", "battery_capacity", "swap_time", "seed", "instance"):
         check_option("--" + option.replace("_", "-"), getattr(args, option))
     for option in ("api_loss", "api_dup"):
@@ -184,7 +194,6 @@ def check_inputs(args: argparse.Namespace):
     args.projection = world.wall.projection
     wall = world.wall_geometry()
     check_drawing(args.drawing, dots, wall, args.projection)
-    check_free(list(instance_ports(args.instance).values()), args.instance)
     return world, wall, faults
 
 
@@ -319,12 +328,13 @@ def main(argv: list[str] | None = None) -> int:
             "estimated": asdict(state.wall_model),
             "true_vertices_w": wall.vertices_xy().round(5).tolist(),
             "score": report["wall_model"]}, indent=2) + "\n")
-    results.plot_drawing(out / "drawing.png", score,
-                         f"{args.scenario} ({args.projection}), gamma={args.gamma:+g} deg, {args.estimator}+{args.localization}: "
-                         f"RMSE {report['rmse_cm']:.2f} cm")
     results.write_localizer_csv(out / "localizer.csv", score, wall, math.radians(args.gamma))
-    results.plot_history(out / "estimates.png", out / "errors.png", score, progress.estimates,
-                         {"delta_x_m": args.delta_x, "delta_y_m": args.delta_y, "gamma_deg": args.gamma})
+    if not args.no_plots:
+        results.plot_drawing(out / "drawing.png", score,
+                             f"{args.scenario} ({args.projection}), gamma={args.gamma:+g} deg, "
+                             f"{args.estimator}+{args.localization}: RMSE {report['rmse_cm']:.2f} cm")
+        results.plot_history(out / "estimates.png", out / "errors.png", score, progress.estimates,
+                             {"delta_x_m": args.delta_x, "delta_y_m": args.delta_y, "gamma_deg": args.gamma})
     if not args.quiet:
         print(json.dumps({k: report[k] for k in ("rmse_cm", "dots_planned", "dots_painted", "stray_marks", "sorties",
                                                   "sim_time_s", "wall_time_s", "real_time_factor")}))
