@@ -17,6 +17,7 @@ from pathlib import Path
 from dotpaint.scenario import Scenario
 
 REPO = Path(__file__).resolve().parents[1]
+CODE = ("dotpaint", "autopilot", "sim_bridge", "mission", "tools", "pyproject.toml")  # what a run executes
 PACKAGES = ("dotpaint", "numpy", "mujoco", "pymavlink", "fastcrc", "filterpy", "eclipse-zenoh")
 
 
@@ -30,17 +31,18 @@ def _git(*args: str) -> str | None:
 
 @functools.lru_cache(maxsize=1)
 def code_provenance() -> dict:
-    """The code that runs: git commit, whether the tree differs from it (and a hash of how), packages.
+    """The code that runs: git commit, whether its code (:data:`CODE`; not the README, results or
+    tests) differs from it (and a hash of how), packages.
 
     A dirty tree's hash covers the diff of tracked files and the content of
     untracked ones, so two runs of the same uncommitted code still match.
     """
     commit = (_git("rev-parse", "HEAD") or "unknown").strip()
-    status = _git("status", "--porcelain") or ""
+    status = _git("status", "--porcelain", "--", *CODE) or ""
     dirty = bool(status.strip())
     diff_sha256 = None
     if dirty:
-        h = hashlib.sha256((_git("diff", "HEAD") or "").encode())
+        h = hashlib.sha256((_git("diff", "HEAD", "--", *CODE) or "").encode())
         for line in sorted(status.splitlines()):
             if line.startswith("??"):
                 path = REPO / line[3:].strip()
