@@ -7,9 +7,12 @@ each process's CPU milliseconds per simulated second and peak RSS, and the
 ratio to bare MuJoCo stepping of the same model measured in the same run
 (``sim_bridge.step_bench``: the physical limit).  Then the cost per dot of
 grid drawings of 35, 140 and 560 dots at one spacing (it must stay flat: no
-part of the stack may slow down with the number of dots).  Writes
-``results/bench.md`` (``--out``) with the machine and the commit.
-A benchmark, not a test: run it on an idle machine.
+part of the stack may slow down with the number of dots).  ``--against REV``
+also flies the 140-dot missions with the code of REV (a git worktree),
+alternating with HEAD, for a before/after that a machine whose speed drifts
+cannot fake; a fixed pure-Python loop timed at the start and the end says
+how fast the machine was.  Writes ``results/bench.md`` (``--out``) with the
+machine and the commit.  A benchmark, not a test: run it on an idle machine.
 """
 from __future__ import annotations
 
@@ -17,6 +20,7 @@ import argparse
 import json
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -26,7 +30,7 @@ from pathlib import Path
 
 from dotpaint.drawing import Dot, save_drawing
 from tools.proc_sampler import TreeSampler
-from tools.provenance import code_provenance
+from tools.provenance import REPO, code_provenance
 
 ROLES = ("sim", "mission", "gcs", "run")
 GRID_SPACING_M = 0.10  # about the 140-dot drawing's dot spacing
@@ -62,12 +66,24 @@ def grid_drawing(path: Path, dots: int) -> Path:
     return path
 
 
-def run_once(label: str, localization: str, drawing: str | None, instance: int) -> BenchRun:
+def python_speed_index_s() -> float:
+    """Seconds for a fixed pure-Python loop (best of 3): how fast this machine runs Python right now."""
+    best = float("inf")
+    for _ in range(3):
+        start, x = time.process_time(), 0.0
+        for i in range(2_000_000):
+            x += i * 0.5
+        best = min(best, time.process_time() - start)
+    return best
+
+
+def run_once(label: str, localization: str, drawing: str | None, instance: int, code: Path = REPO) -> BenchRun:
+    """One ``dotpaint run`` with the code in ``code`` (a checkout: its packages shadow the installed ones)."""
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "tools.run", "--localization", localization, "--instance", str(instance),
                "--out", tmp, "--quiet"] + (["--drawing", drawing] if drawing else [])
         start = time.monotonic()
-        proc = subprocess.Popen(cmd)
+        proc = subprocess.Popen(cmd, cwd=code)
         sampler = TreeSampler(proc.pid).start()
         code = proc.wait()
         total_wall_s = time.monotonic() - start
@@ -82,7 +98,59 @@ def step_limit() -> dict:
     return json.loads(out.stdout)
 
 
-def render(runs: list[BenchRun], grids: list[BenchRun], limit: dict, wall_s: float) -> str:
+def against(rev: str, localizations: list[str], rounds: int, instance: int) -> list[tuple[str, BenchRun, BenchRun]]:
+    """The 140-dot missions with the code of ``rev`` and of HEAD, alternating, ``rounds`` times each."""
+    pairs = []
+    with tempfile.TemporaryDirectory() as tmp:
+        tree = Path(tmp) / "tree"
+        subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", str(tree), rev], check=True,
+                       capture_output=True)
+        try:
+            for loc in localizations:
+                for _ in range(rounds):
+                    before = run_once(f"{rev} {loc}", loc, None, instance, tree)
+                    after = run_once(f"HEAD {loc}", loc, None, instance)
+                    pairs.append((loc, before, after))
+                    print(f"{loc}: RTF {before.rtf:.1f} at {rev}, {after.rtf:.1f} at HEAD", flush=True)
+        finally:
+            subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(tree)], capture_output=True)
+    return pairs
+
+
+def cpu_ms_per_sim_s(run: BenchRun, role: str) -> float:
+    return 1000.0 * run.usage.get(role, (float("nan"), 0.0))[0] / run.sim_time_s
+
+
+def _median(values) -> float:
+    return statistics.median(list(values))
+
+
+def _all_cpu_ms_per_sim_s(run: BenchRun) -> float:
+    return 1000.0 * sum(cpu_s for cpu_s, _ in run.usage.values()) / run.sim_time_s
+
+
+def render_against(rev: str, pairs: list[tuple[str, BenchRun, BenchRun]]) -> list[str]:
+    lines = ["", f"## Before and after: the code of {rev} against HEAD", "",
+             "The same 140-dot missions, alternating old and new code (medians of the rounds):", "",
+             f"| localization | rounds | RTF at {rev} | RTF at HEAD | speed-up | sim CPU ms/sim s | mission CPU ms/sim s "
+             "| all processes CPU ms/sim s | exit codes |", "|---|---|---|---|---|---|---|---|---|"]
+    for loc in dict.fromkeys(loc for loc, _, _ in pairs):
+        before = [b for k, b, _ in pairs if k == loc]
+        after = [a for k, _, a in pairs if k == loc]
+        rtf = [_median(r.rtf for r in runs) for runs in (before, after)]
+        cells = []
+        for role in ("sim", "mission"):
+            old, new = (_median(cpu_ms_per_sim_s(r, role) for r in runs) for runs in (before, after))
+            cells.append(f"{old:.0f} → {new:.0f}")
+        old, new = (_median(_all_cpu_ms_per_sim_s(r) for r in runs) for runs in (before, after))
+        codes = sorted({r.exit_code for r in before + after})
+        lines.append(f"| {loc} | {len(before)} | {rtf[0]:.1f} | {rtf[1]:.1f} | {rtf[1] / rtf[0]:.2f}× | "
+                     + " | ".join(cells) + f" | {old:.0f} → {new:.0f} | {codes} |")
+    return lines
+
+
+def render(runs: list[BenchRun], grids: list[BenchRun], limit: dict, wall_s: float, speed: tuple[float, float],
+           before_after: list[str]) -> str:
     prov = code_provenance()
     lines = [
         "# Benchmark: speed of the whole stack",
@@ -91,6 +159,8 @@ def render(runs: list[BenchRun], grids: list[BenchRun], limit: dict, wall_s: flo
         f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, in {wall_s:.0f} s.",
         f"Machine: {os.cpu_count()} cores, {cpu_model()}, Python {platform.python_version()}, {platform.system()} "
         f"{platform.release()}.",
+        f"Python speed index (a fixed loop, best of 3; lower is faster; this machine's speed drifts): "
+        f"{speed[0]:.3f} s at the start, {speed[1]:.3f} s at the end.",
         "",
         "Every process is real: the simulator (MuJoCo + the autopilot), the mission computer, the ground station "
         "and the `dotpaint run` parent, on loopback UDP (signed MAVLink) and zenoh, lockstep at the 2 ms physics "
@@ -126,7 +196,7 @@ def render(runs: list[BenchRun], grids: list[BenchRun], limit: dict, wall_s: flo
                      f"{run.sim_time_s / run.dots:.2f} | {1000.0 * run.wall_time_s / run.dots:.0f} | "
                      f"{1000.0 * cpu_s / run.dots:.0f} | {run.usage.get('mission', (0, 0))[1]:.0f} | "
                      f"{run.exit_code} |")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + before_after) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -136,9 +206,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--grids", type=int, nargs="*", default=sorted(GRID_SHAPES), choices=sorted(GRID_SHAPES),
                    help="cost-per-dot drawings (none: skip)")
     p.add_argument("--instance", type=int, default=5)
+    p.add_argument("--against", metavar="REV", help="also fly the 140-dot missions with the code of REV")
+    p.add_argument("--rounds", type=int, default=2, help="with --against: old/new pairs per localization")
     p.add_argument("--out", default="results/bench.md")
     args = p.parse_args(argv)
     start = time.monotonic()
+    speed_start = python_speed_index_s()
     limit = step_limit()
     runs = []
     for loc in args.localizations:
@@ -150,11 +223,13 @@ def main(argv: list[str] | None = None) -> int:
             grids.append(run_once(f"grid {dots}", "gt", str(grid_drawing(Path(tmp) / f"grid{dots}.csv", dots)),
                                   args.instance))
             print(f"grid {dots}: RTF {grids[-1].rtf:.1f}", flush=True)
-    md = render(runs, grids, limit, time.monotonic() - start)
+    pairs = against(args.against, args.localizations, args.rounds, args.instance) if args.against else []
+    md = render(runs, grids, limit, time.monotonic() - start, (speed_start, python_speed_index_s()),
+                render_against(args.against, pairs) if pairs else [])
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(md)
     print(md)
-    return 0 if all(r.exit_code == 0 for r in runs + grids) else 1
+    return 0 if all(r.exit_code == 0 for r in runs + grids + [r for _, b, a in pairs for r in (b, a)]) else 1
 
 
 if __name__ == "__main__":
