@@ -44,10 +44,6 @@ class VisionPositionSource:
         self._last_imu_us: int | None = None
         self._steps = 0
 
-    @property
-    def r_ned_from_frd(self) -> np.ndarray:
-        return np.array(self._r)
-
     def on_vision(self, receive_time_s: float, position_ned: np.ndarray, velocity_ned: np.ndarray,
                   yaw_rad: float) -> None:
         first = self._vision_yaw is None

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import collections
-import math
 import select
 import sys
 import time
@@ -50,8 +49,7 @@ LOCKSTEP_RESEND_S = 0.01  # an overdue answer: the frame (or its answer) was los
 class SimRunner:
     def __init__(self, args: argparse.Namespace, session: zenoh.Session):
         scenario = args.world
-        p = scenario.placement
-        placement = world.Placement(p.delta_x_m, p.delta_y_m, math.radians(p.gamma_deg))
+        placement = world.Placement.from_section(scenario.placement)
         self.args = args
         battery = BatteryParams(capacity_mah=scenario.battery.capacity_mah)
         vo_mode = args.localization == "vo"

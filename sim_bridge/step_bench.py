@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 
@@ -28,8 +27,7 @@ HOVER_FRACTION = 0.42  # about hover thrust: it drifts little within a second
 
 def _vehicle(scenario_name: str) -> SimVehicle:
     scenario = load_scenario(scenario_name)
-    p = scenario.placement
-    return SimVehicle(world.Placement(p.delta_x_m, p.delta_y_m, math.radians(p.gamma_deg)), seed=1,
+    return SimVehicle(world.Placement.from_section(scenario.placement), seed=1,
                       battery=BatteryParams(capacity_mah=scenario.battery.capacity_mah),
                       wall=scenario.wall_geometry() if scenario.world.walls else None,
                       imu_noise=ImuNoise.from_section(scenario.imu))

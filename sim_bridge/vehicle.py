@@ -48,12 +48,10 @@ class SimVehicle:
             raise ValueError("the IMU expects the gyro's sensor data right after the accelerometer's")
         self._imu_slice = slice(accel_adr, accel_adr + 6)
         self._xfrc_force = self.data.xfrc_applied[self._body, :3]  # a view into MjData: written every step
-        self._substeps = max(1, int(round(CONTROL_DT_S / self.model.opt.timestep)))
         self.origin_w = self.data.xpos[self._body].copy()  # O_rho: where R_rho starts
         self.gamma_rad = placement.gamma_rad
         self._ned_from_w = frames.ned_from_wall(self.gamma_rad)
         self._motors = [0.0] * 4
-        self._time_us = 0
         self._clock_changed()
         self._imu = self._measure_imu(self.data.sensordata[self._imu_slice])
         self._pose = self._true_pose()
@@ -100,7 +98,7 @@ class SimVehicle:
         d, m = self.data, self.model
         d.ctrl[:] = self._motors
         self._xfrc_force[:] = d.qvel[0:3] * -ROTOR_DRAG_NS_PER_M
-        nstep = self._substeps if dt_s == CONTROL_DT_S else max(1, int(round(dt_s / m.opt.timestep)))
+        nstep = max(1, int(round(dt_s / m.opt.timestep)))
         mark = None
         imu_sum = None
         for _ in range(nstep):

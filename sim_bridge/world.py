@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from dotpaint.scenario import PlacementSection
 from dotpaint.wall import HEIGHT_M as WALL_HEIGHT, WallGeometry
 
 # AR.Drone 2.0 (indoor hull) class airframe.
@@ -40,6 +41,10 @@ class Placement:
     delta_x_m: float
     delta_y_m: float
     gamma_rad: float
+
+    @classmethod
+    def from_section(cls, p: PlacementSection) -> "Placement":
+        return cls(p.delta_x_m, p.delta_y_m, math.radians(p.gamma_deg))
 
 
 def _motor_sites_flu() -> list[tuple[float, float, float]]:

@@ -14,6 +14,7 @@ anything else is run again.  ``--jobs`` defaults to the number of cores.
 from __future__ import annotations
 
 import argparse
+import collections
 import itertools
 import json
 import math
@@ -149,18 +150,15 @@ def wall_model_value(key: str, scale: float = 1.0):
 
 
 def _values(results: list[dict], key: str) -> str:
-    values = sorted({json.dumps(r.get(key)) for r in results if r.get(key) is not None})
-    return ", ".join(json.loads(v) if isinstance(json.loads(v), str) else v for v in values) or "n/a"
+    """The distinct values of ``key`` over the runs, for a caption."""
+    return ", ".join(map(str, sorted({r[key] for r in results if r.get(key) is not None}))) or "n/a"
 
 
 def provenance_line(results: list[dict]) -> str:
     """Which code made the runs (from their report.json), and how many runs each cell holds."""
-    commits = sorted({(r.get("provenance") or {}).get("commit", "unknown")[:12]
-                      + (" (dirty)" if (r.get("provenance") or {}).get("dirty") else "") for r in results})
-    per_cell: dict[tuple, int] = {}
-    for r in results:
-        per_cell[(r["row"], r["case"])] = per_cell.get((r["row"], r["case"]), 0) + 1
-    counts = sorted(set(per_cell.values()))
+    records = [r.get("provenance") or {} for r in results]
+    commits = sorted({p.get("commit", "unknown")[:12] + (" (dirty)" if p.get("dirty") else "") for p in records})
+    counts = sorted(set(collections.Counter((r["row"], r["case"]) for r in results).values()))
     return (f"Runs: {len(results)}, made at commit {', '.join(commits) or 'n/a'}; runs per cell: "
             f"{'/'.join(map(str, counts)) or 'n/a'}; seeds {_values(results, 'seed')}.")
 

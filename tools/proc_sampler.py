@@ -83,8 +83,8 @@ class TreeSampler:
             fields = stat.rsplit(")", 1)[1].split()  # after "pid (comm)": state is field 3
             usage = self.usage.setdefault(pid, ProcessUsage(pid, ""))
             # read again each time: a child seen between fork and exec still shows its parent's command,
-            # and an exited one (a zombie) none at all
-            usage.role = role_of(pid) if _read(f"/proc/{pid}/cmdline") else usage.role
+            # and an exited one (a zombie) none at all (role "": the last one is kept)
+            usage.role = role_of(pid) or usage.role
             usage.cpu_s = (int(fields[11]) + int(fields[12])) / CLOCK_TICKS_PER_S  # utime + stime
             for line in status.splitlines():
                 if line.startswith("VmHWM:"):
