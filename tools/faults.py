@@ -100,17 +100,18 @@ class PhaseFault:
         return cls(kind, phase, duration)
 
     def maybe_fire(self, phase: str, time_s: float, procs: dict[str, subprocess.Popen]) -> bool:
-        if self.fired_at_s is not None or phase != self.phase:
+        """Act on the first status in PHASE from a live target.  A status still in flight from a
+        process an earlier fault killed (its restart pending) does not use the fault up."""
+        target = procs["sim" if self.kind == "kill-sim" else "mission"]
+        if self.fired_at_s is not None or phase != self.phase or target.poll() is not None:
             return False
         self.fired_at_s = time_s
-        target = procs["sim" if self.kind == "kill-sim" else "mission"]
-        if target.poll() is not None:
-            return False
         if self.kind == "stop-mission":
             os.kill(target.pid, signal.SIGSTOP)
             threading.Timer(self.seconds, _resume, (target,)).start()
         else:
             os.kill(target.pid, signal.SIGKILL)
+            target.wait()  # reaped now: from here on poll() says it is dead, for the next fault too
         return True
 
 
