@@ -206,7 +206,10 @@ class AutopilotNode:
         if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             source.link.send(telemetry.autopilot_version(mav))
         elif msg_id in STREAM_NAMES:
-            source.link.send(self.telemetry.build(STREAM_NAMES[msg_id], mav))
+            msg = self.telemetry.build(STREAM_NAMES[msg_id], mav)
+            if msg is None:
+                return FAILED  # e.g. LOCAL_POSITION_NED without a valid position
+            source.link.send(msg)
         else:
             return DENIED
         return ACCEPTED

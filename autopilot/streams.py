@@ -62,7 +62,9 @@ class TelemetryBuilder:
         self.params = params
         self.pose = pose  # the pose the autopilot flies on (HAL or external vision)
 
-    def build(self, name: str, mav: mavlink.MAVLink) -> mavlink.MAVLink_message:
+    def build(self, name: str, mav: mavlink.MAVLink) -> mavlink.MAVLink_message | None:
+        """None: nothing to say (PX4 sends LOCAL_POSITION_NED only while the position is valid,
+        which is how a client knows it may arm a vehicle that flies on vision)."""
         c, pose = self.commander, self.pose()
         if name == "HEARTBEAT":
             return telemetry.heartbeat(mav, c)
@@ -73,7 +75,7 @@ class TelemetryBuilder:
         if name == "ATTITUDE_QUATERNION":
             return telemetry.attitude_quaternion(mav, pose, self.hal.read_imu())
         if name == "LOCAL_POSITION_NED":
-            return telemetry.local_position_ned(mav, pose)
+            return telemetry.local_position_ned(mav, pose) if pose.valid else None
         if name == "EXTENDED_SYS_STATE":
             return telemetry.extended_sys_state(mav, c)
         if name == "SYS_STATUS":
@@ -91,7 +93,8 @@ class TelemetryBuilder:
         raise KeyError(name)
 
 
-def queue_due(links: list[LinkState], now_us: int, build: Callable[[str, mavlink.MAVLink], mavlink.MAVLink_message]) -> None:
+def queue_due(links: list[LinkState], now_us: int,
+              build: Callable[[str, mavlink.MAVLink], mavlink.MAVLink_message | None]) -> None:
     """Queue every stream message due at ``now_us`` on its link."""
     for state in links:
         if now_us < state.next_due_us:
@@ -99,5 +102,7 @@ def queue_due(links: list[LinkState], now_us: int, build: Callable[[str, mavlink
         for name, stream in state.streams.items():
             if now_us >= stream.next_due_us:
                 stream.next_due_us = max(stream.next_due_us + stream.interval_us, now_us)
-                state.link.queue(build(name, state.link.mav))
+                msg = build(name, state.link.mav)
+                if msg is not None:
+                    state.link.queue(msg)
         state.next_due_us = min((s.next_due_us for s in state.streams.values()), default=now_us + 1_000_000)

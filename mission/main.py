@@ -129,6 +129,7 @@ class MissionComputer:
             self.mission.resume(saved, 0.0)
         self.stop = False
         self._last_heartbeat_wall = 0.0
+        self._heartbeat_peer: tuple[str, int] | None = None  # the autopilot address the last idle heartbeat went to
         self._last_heartbeat_vehicle = -math.inf
         self._last_status_wall = 0.0
         self._last_imu_us = -1
@@ -264,9 +265,12 @@ class MissionComputer:
             self.mission.publish_status(self.vehicle.time_s)
 
     def _idle_heartbeat(self) -> None:
+        """Every second, and at once for an autopilot just heard (a lockstep simulator starts its
+        clock when it hears us)."""
         now = time.monotonic()
-        if now - self._last_heartbeat_wall >= HEARTBEAT_S:
+        if now - self._last_heartbeat_wall >= HEARTBEAT_S or self.link.peer != self._heartbeat_peer:
             self._last_heartbeat_wall = now
+            self._heartbeat_peer = self.link.peer
             self._heartbeat()
 
 

@@ -29,8 +29,8 @@ class SortieLifecycle:
     def _take_charge(self, now_s: float) -> None:
         """Decide from the vehicle's observed state (a new mission, or a restart in any phase)."""
         v = self.vehicle
-        if not v.heartbeat_seen or v.landed_state == 0 or not v.battery_seen:
-            return  # armed? flying? charged? not known yet
+        if not v.heartbeat_seen or v.landed_state == 0 or not v.battery_seen or not v.autopilot_has_position(now_s):
+            return  # armed? flying? charged? localised (a vision fix: our own odometry, in vo)? not known yet
         remaining = self._first_unpainted() < len(self.plan)
         if v.armed and v.mode == Px4Mode.TAKEOFF:
             self._enter(Phase.TAKEOFF, now_s)  # climbing (or about to): this sortie is journaled already

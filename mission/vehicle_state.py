@@ -11,6 +11,7 @@ from dotpaint.px4 import Px4Mode
 
 LANDED_ON_GROUND = 1
 LANDED_IN_AIR = 2
+POSITION_FRESH_S = 0.5  # the autopilot's position counts as valid this long after its last LOCAL_POSITION_NED
 
 
 @dataclass
@@ -23,6 +24,7 @@ class VehicleState:
     position_rho_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     velocity_rho_mps: np.ndarray = field(default_factory=lambda: np.zeros(3))
     position_time_s: float = -1.0
+    autopilot_position_time_s: float = -1.0  # the autopilot's last LOCAL_POSITION_NED: it has a valid position
     psi_rad: float = 0.0  # yaw in R_rho
     battery_fraction: float = 1.0
     battery_seen: bool = False  # a BATTERY_STATUS arrived (until then the fraction is a guess)
@@ -40,7 +42,10 @@ class VehicleState:
             self.heartbeats += 1
             self.armed = bool(msg.base_mode & 128)
             self.mode = Px4Mode.from_custom_mode(msg.custom_mode)
-        elif kind == "LOCAL_POSITION_NED" and self.use_local_position:
+        elif kind == "LOCAL_POSITION_NED":
+            self.autopilot_position_time_s = msg.time_boot_ms * 1e-3
+            if not self.use_local_position:
+                return
             self.position_rho_m = frames.ned_to_rho(np.array([msg.x, msg.y, msg.z]))
             self.velocity_rho_mps = frames.ned_to_rho(np.array([msg.vx, msg.vy, msg.vz]))
             self.position_time_s = msg.time_boot_ms * 1e-3
@@ -56,6 +61,10 @@ class VehicleState:
             self.battery_seen = True
         elif kind == "HIGHRES_IMU":
             self.time_s = max(self.time_s, msg.time_usec * 1e-6)
+
+    def autopilot_has_position(self, now_s: float) -> bool:
+        """PX4 streams LOCAL_POSITION_NED only while its position is valid: arm only then."""
+        return 0.0 <= now_s - self.autopilot_position_time_s <= POSITION_FRESH_S
 
     def set_position(self, position_rho_m: np.ndarray, velocity_rho_mps: np.ndarray, time_s: float) -> None:
         """The mission's own localisation (``use_local_position`` False) sets the position here."""

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import math
 import select
 import sys
 import time
@@ -43,6 +44,7 @@ from sim_bridge.vo import VoParams
 
 FRAME_TICKS = 5  # 20 ms lockstep frame
 IDLE_RESEND_S = 0.5  # frame mark + heartbeat again while no mission computer answers yet
+GREETING_S = 0.1  # lockstep, before the first frame: a heartbeat this often until the mission computer is heard
 LOCKSTEP_RESEND_S = 0.01  # an overdue answer: the frame (or its answer) was lost, send the frame again
 
 
@@ -75,15 +77,17 @@ class SimRunner:
         self.session = session
         self.stop = False
         self._ack_ms = -1
+        self._mission_computer_heard = False
         self._api_queue: collections.deque = collections.deque()
         self.free_running = False  # lockstep suspended: the mission computer stopped answering
         self.node.message_hooks.append(self._on_message)
         session.declare_queryable(bus.paint_all_key(args.vehicle), self._on_paint_query)
 
     def _on_message(self, link, msg) -> None:
-        if (link is self.api and msg.get_srcComponent() == MISSION_COMPUTER_COMPID
-                and msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED"):
-            self._ack_ms = max(self._ack_ms, msg.time_boot_ms)
+        if link is self.api and msg.get_srcComponent() == MISSION_COMPUTER_COMPID:
+            self._mission_computer_heard = True
+            if msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
+                self._ack_ms = max(self._ack_ms, msg.time_boot_ms)
 
     def _on_paint_query(self, query: zenoh.Query) -> None:
         marks = [self._mark_payload(m) for m in list(self.vehicle.paint.marks)]
@@ -150,12 +154,32 @@ class SimRunner:
                 self._dispatch_link("gcs")
                 self._api_queue.extend(self.api.receive())
 
+    def wait_for_mission_computer(self) -> None:
+        """Lockstep: simulated time starts once the mission computer is heard, so that the first
+        frame (its HEARTBEAT, BATTERY_STATUS, ...) reaches it.  Started first, the simulator used
+        to send frame 0 to a socket not bound yet: the mission computer then learnt the battery
+        state a second of simulated time later, and the whole run shifted by 1 s (seen between
+        two runs of the same seed on a loaded machine)."""
+        sockets = [s.link.sock for s in self.node.links]
+        last_greeting = -math.inf
+        while not self._mission_computer_heard and not self.stop:
+            now = time.monotonic()
+            if now - last_greeting >= GREETING_S:
+                self.node.send_all(lambda mav: self.node.telemetry.build("HEARTBEAT", mav))
+                last_greeting = now
+            ready, _, _ = select.select(sockets, [], [], GREETING_S)
+            if ready:
+                self._dispatch_link("gcs")
+                self._apply_api()
+
     def _mark_frame(self) -> None:
         """Close the frame: its telemetry and the SYSTEM_TIME mark, in one datagram per link."""
         self.api.queue(self.api.mav.system_time_encode(0, self.vehicle.time_us() // 1000))
         self.node.flush()
 
     def run(self) -> None:
+        if self.args.lockstep:
+            self.wait_for_mission_computer()
         start_wall, start_sim = time.monotonic(), self.vehicle.time_s()
         previous_frame_ms = -1
         while not self.stop:

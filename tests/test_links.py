@@ -152,3 +152,23 @@ def test_direct_codec_is_pymavlinks_on_good_and_corrupt_datagrams(signed):
         view = lambda ms: [(m.get_type(), m.get_srcSystem(), m.get_srcComponent(), m.get_seq(), m.get_signed(),
                             bytes(m.get_msgbuf()), str(m.to_dict())) for m in ms]
         assert view(fast) == view(slow), trial
+
+
+def test_lockstep_time_starts_when_the_mission_computer_is_heard(processes):
+    """Which process starts first must not shift a run: the simulator's clock waits for the mission
+    computer, and the first frame it then receives is frame 0 (with its HEARTBEAT and BATTERY_STATUS)."""
+    instance = 14
+    ports = LinkPorts.for_instance(instance)
+    mzp, szp = bus.zenoh_ports(instance)
+    processes.start("sim", "sim_bridge", "--instance", str(instance), "--zenoh-port", str(szp),
+                    "--state-dir", str(processes.log_dir / "state"), "--lockstep")
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports.gcs_remote}", source_system=255, source_component=190)
+    assert conn.recv_match(type="HEARTBEAT", blocking=True, timeout=10) is not None
+    deadline = time.monotonic() + 1.5  # no mission computer yet: no frame, only heartbeats
+    while time.monotonic() < deadline:
+        msg = conn.recv_match(blocking=True, timeout=0.1)
+        assert msg is None or msg.get_type() in ("HEARTBEAT", "STATUSTEXT"), msg
+    processes.start("mission", "mission", "--url", f"udpin:127.0.0.1:{ports.api_remote}", "--zenoh-port", str(mzp),
+                    "--vehicle", f"v{instance}", "--lockstep")
+    first = conn.recv_match(type="ATTITUDE", blocking=True, timeout=10)
+    assert first is not None and first.time_boot_ms == 0

@@ -2,14 +2,18 @@
 
 ``--table 1`` runs the flat wall over gamma; ``--table 2`` the four
 three-segment walls (scenarios ``wall3-*``).  Each row x case x seed is one
-``dotpaint run``, ``--jobs`` at a time (each on its own vehicle instance and
-ports), with progress; ``tableN.md`` gets the mean and spread of the dot
+``dotpaint run``, executed on Dask distributed (:mod:`tools.engine`): by
+default a local cluster of ``--jobs`` workers (the cores), or the running
+cluster at ``--scheduler`` (default: ``$DASK_SCHEDULER_ADDRESS``); each
+host gives its runs vehicle instances and ports of their own, and the run
+folders come back into ``--out``.  Progress: runs done / running / failed
+and the ETA.  ``tableN.md`` gets the mean and spread of the dot
 RMSE beside the paper's table.  A case is ESTIMATOR+LOCALIZATION, e.g.
 ``paper+vo`` (the paper's "estimation and PTAM"), ``paper+gt``, ``none+gt``,
 ``best+vo``, ``best+gt``.  Finished runs are kept: a campaign resumes, but
 only runs whose provenance (report.json: commit and tree, packages, every
 argument, the effective scenario and drawing) is what it would run now;
-anything else is run again.  ``--jobs`` defaults to the number of cores.
+anything else is run again.
 """
 from __future__ import annotations
 
@@ -20,14 +24,13 @@ import json
 import math
 import os
 import statistics
-import subprocess
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
 from tools import run as dotpaint_run
+from tools.engine import EngineOptions, RunOutcome, RunSpec, run_all
 from tools.provenance import run_provenance, same_run
 
 # The paper's tables (cm): row -> (estimation+PTAM, estimation+GT, none+GT)
@@ -72,24 +75,30 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--drawing", help="drawing CSV for every run (default: the 140-dot drawing)")
     p.add_argument("--seeds", type=int, nargs="+", default=[1])
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
-                   help="runs at once (default: the cores; a run's processes take turns in lockstep)")
+                   help="workers of the local cluster: runs at once (default: the cores; a run's processes "
+                        "take turns in lockstep)")
+    p.add_argument("--scheduler", default=os.environ.get("DASK_SCHEDULER_ADDRESS"), metavar="ADDRESS",
+                   help="a running Dask scheduler (e.g. tcp://host:8786) instead of a local cluster")
+    p.add_argument("--shared-out", action="store_true",
+                   help="with --scheduler: the workers see --out (a shared folder) and write there; "
+                        "otherwise each run folder comes back as an archive")
     p.add_argument("--out", default="runs/campaign")
-    p.add_argument("--first-instance", type=int, default=30)
+    p.add_argument("--first-instance", type=int, default=30, help="the first vehicle instance tried on each host")
     p.add_argument("--render-only", action="store_true", help="run nothing: tabulate what --out holds")
     p.add_argument("--rerun", nargs="*", default=[], metavar="CASE",
                    help="run these cases again even where --out already holds their reports (others resume)")
     return p.parse_args(argv)
 
 
-def run_folder(out: Path, row: Row, case: str, seed: int) -> Path:
+def run_name(row: Row, case: str, seed: int) -> str:
     estimator, localization = case.split("+")
-    return out / f"{row.folder}_{estimator}_{localization}_s{seed}"
+    return f"{row.folder}_{estimator}_{localization}_s{seed}"
 
 
-def run_argv(out: Path, instance: int, row: Row, case: str, seed: int) -> list[str]:
+def run_argv(row: Row, case: str, seed: int) -> list[str]:
+    """What the run computes; where it runs (instance, folder) is the engine's choice."""
     estimator, localization = case.split("+")
-    return [*row.run_args, "--estimator", estimator, "--localization", localization, "--seed", str(seed),
-            "--instance", str(instance), "--out", str(run_folder(out, row, case, seed)), "--quiet"]
+    return [*row.run_args, "--estimator", estimator, "--localization", localization, "--seed", str(seed)]
 
 
 def expected_provenance(argv: list[str]) -> dict:
@@ -99,26 +108,42 @@ def expected_provenance(argv: list[str]) -> dict:
     return json.loads(json.dumps(run_provenance(vars(args), world, args.drawing)))
 
 
+def _result(report: dict, row: Row, case: str, seed: int, exit_code: int, **extra) -> dict:
+    return {**report, "row": row.label, "case": case, "seed": seed, "exit": exit_code, **extra}
+
+
 def finished(out: Path, row: Row, case: str, seed: int) -> dict | None:
     """The result of an earlier run into the same folder, if it completed with the code and
     inputs this campaign would use now (else it is stale: run it again)."""
-    path = run_folder(out, row, case, seed) / "report.json"
+    path = out / run_name(row, case, seed) / "report.json"
     if not path.exists():
         return None
     report = json.loads(path.read_text())
     if report.get("phase") != "complete" or not same_run(report.get("provenance"),
-                                                          expected_provenance(run_argv(out, 0, row, case, seed))):
+                                                          expected_provenance(run_argv(row, case, seed))):
         return None
-    return {**report, "row": row.label, "case": case, "seed": seed, "exit": 0 if report.get("exactly_once") else 1}
+    return _result(report, row, case, seed, 0 if report.get("exactly_once") else 1)
 
 
-def run_one(out: Path, instance: int, row: Row, case: str, seed: int) -> dict:
-    folder = run_folder(out, row, case, seed)
-    proc = subprocess.run([sys.executable, "-m", "tools.run", *run_argv(out, instance, row, case, seed)],
-                          capture_output=True, text=True)
-    report_path = folder / "report.json"
+def run_spec(row: Row, case: str, seed: int, ship_inputs: bool) -> RunSpec:
+    """``ship_inputs``: the workers may not see this host's files: send the drawing and a
+    scenario file along (their content is in the provenance, not their path)."""
+    argv = run_argv(row, case, seed)
+    inputs = {}
+    if ship_inputs:
+        for option in ("--drawing", "--scenario"):
+            if option in argv and Path(argv[argv.index(option) + 1]).is_file():
+                path = Path(argv[argv.index(option) + 1])
+                inputs[option] = (path.name, path.read_bytes())
+    return RunSpec(run_name(row, case, seed), tuple(argv), inputs, {"row": row, "case": case, "seed": seed})
+
+
+def collect(out: Path, spec: RunSpec, outcome: RunOutcome) -> dict:
+    report_path = out / spec.name / "report.json"
     report = json.loads(report_path.read_text()) if report_path.exists() else {}
-    return {**report, "row": row.label, "case": case, "seed": seed, "exit": proc.returncode}
+    if outcome.error and not report:
+        report = {"message": outcome.error.splitlines()[-1] if outcome.error else ""}
+    return _result(report, spec.meta["row"], spec.meta["case"], spec.meta["seed"], outcome.exit, host=outcome.host)
 
 
 def cell(values: list[float]) -> str:
@@ -216,21 +241,24 @@ def main(argv: list[str] | None = None) -> int:
             results.append(done)
     if args.render_only:
         grid = []
-    print(f"{len(results)} runs already done in {out} with this code, {len(grid)} to run, {args.jobs} at a time",
-          flush=True)
-    start = time.monotonic()
-    with ThreadPoolExecutor(args.jobs) as pool:
-        futures = [pool.submit(run_one, out, args.first_instance + i, row, c, sd) for i, (row, c, sd) in enumerate(grid)]
-        for n, fut in enumerate(as_completed(futures), start=1):
-            r = fut.result()
-            results.append(r)
-            (out / "results.json").write_text(json.dumps(results, indent=2))  # as it goes
-            elapsed_s = time.monotonic() - start
-            print(f"[{n}/{len(grid)} {elapsed_s:5.0f} s, ETA {elapsed_s / n * (len(grid) - n):4.0f} s] {r['row']} "
-                  f"{r['case']} seed={r['seed']}: rmse={r.get('rmse_cm', float('nan')):.2f} cm exit={r['exit']} "
-                  f"rtf={r.get('real_time_factor', 0):.1f}", flush=True)
-    if grid:
-        print(f"{len(grid)} runs in {time.monotonic() - start:.0f} s wall", flush=True)
+    where = args.scheduler or f"a local cluster of {args.jobs} workers"
+    print(f"{len(results)} runs already done in {out} with this code, {len(grid)} to run on {where}", flush=True)
+    specs = [run_spec(row, c, sd, ship_inputs=bool(args.scheduler) and not args.shared_out) for row, c, sd in grid]
+
+    def on_outcome(spec: RunSpec, outcome: RunOutcome, progress: dict) -> None:
+        r = collect(out, spec, outcome)
+        results.append(r)
+        (out / "results.json").write_text(json.dumps(results, indent=2))  # as it goes
+        print(f"[done {progress['done']}/{progress['total']}, running {progress['running']}, failed "
+              f"{progress['failed']} | {progress['elapsed_s']:.0f} s, ETA {progress['eta_s']:.0f} s] {r['row']} "
+              f"{r['case']} seed={r['seed']}: rmse={r.get('rmse_cm', float('nan')):.2f} cm exit={r['exit']} "
+              f"rtf={r.get('real_time_factor', 0):.1f} on {outcome.host or '?'}", flush=True)
+
+    if specs:
+        options = EngineOptions(args.scheduler, args.jobs, args.shared_out, args.first_instance)
+        start_s = time.monotonic()
+        run_all(specs, out, options, on_outcome)
+        print(f"{len(specs)} runs in {time.monotonic() - start_s:.0f} s wall", flush=True)
     (out / "results.json").write_text(json.dumps(results, indent=2))
     md = render(args, rows, results)
     (out / (f"table{args.table}.md" if not args.scenarios else "scenarios.md")).write_text(md)

@@ -69,15 +69,17 @@ def scenario_sha256(scenario: Scenario) -> str:
 
 
 PLACE_ARGS = ("instance", "out", "quiet", "timeout", "no_plots")  # where and how a run is watched, not what it computes
+HASHED_PATH_ARGS = ("drawing", "scenario")  # where an input file was: its content is in drawing_ / scenario_sha256
 
 
 def same_run(recorded: dict | None, expected: dict) -> bool:
     """Whether a report's provenance is the run ``expected`` describes: same code (commit, tree,
-    packages), same arguments apart from :data:`PLACE_ARGS`, same scenario and drawing."""
+    packages), same arguments apart from :data:`PLACE_ARGS` (and input paths: a worker of another
+    host reads its copy of the drawing), same scenario and drawing content."""
     if not recorded:
         return False
     def what(record: dict) -> dict:
-        args = {k: v for k, v in record.get("run_args", {}).items() if k not in PLACE_ARGS}
+        args = {k: v for k, v in record.get("run_args", {}).items() if k not in PLACE_ARGS + HASHED_PATH_ARGS}
         return {**{k: v for k, v in record.items() if k != "run_args"}, "run_args": args}
     return what(recorded) == what(expected)
 

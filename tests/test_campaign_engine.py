@@ -1,0 +1,64 @@
+"""Campaigns on Dask distributed: a local cluster of 2 workers, a worker killed mid-run."""
+import fcntl
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from conftest import FIXTURES
+from tools.instances import LOCK_DIR
+
+FIRST_INSTANCE = 190  # this test's instances: 190 and up
+
+
+def _held_instance_pid() -> int | None:
+    """The pid holding one of this test's instances (a worker running a run), if any."""
+    for instance in range(FIRST_INSTANCE, FIRST_INSTANCE + 4):
+        path = LOCK_DIR / f"{instance}.lock"
+        if not path.exists():
+            continue
+        with open(path, "r+") as f:
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                fcntl.flock(f, fcntl.LOCK_UN)
+            except BlockingIOError:
+                text = f.read().strip()
+                if text:
+                    return int(text)
+    return None
+
+
+def test_campaign_on_a_local_cluster_survives_a_killed_worker(tmp_path):
+    out = tmp_path / "campaign"
+    proc = subprocess.Popen([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "0", "10",
+                             "--cases", "paper+gt", "none+gt", "--drawing", str(FIXTURES / "short_drawing.csv"),
+                             "--jobs", "2", "--first-instance", str(FIRST_INSTANCE), "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    killed = None
+    deadline = time.monotonic() + 60
+    while killed is None and time.monotonic() < deadline and proc.poll() is None:
+        killed = _held_instance_pid()
+        if killed is None:
+            time.sleep(0.2)
+    assert killed is not None, "no worker ever held an instance"
+    time.sleep(1.0)  # well into its run
+    os.kill(killed, signal.SIGKILL)
+    output, _ = proc.communicate(timeout=240)
+    assert proc.returncode == 0, output
+    results = json.loads((out / "results.json").read_text())
+    assert len(results) == 4 and all(r["exit"] == 0 and r["exactly_once"] for r in results), output
+    assert sorted((r["row"], r["case"]) for r in results) == [("+0", "none+gt"), ("+0", "paper+gt"),
+                                                              ("+10", "none+gt"), ("+10", "paper+gt")]
+    assert "[done 4/4, running 0, failed 0" in output
+    assert sorted(p.name for p in out.iterdir()) == ["g+0_none_gt_s1", "g+0_paper_gt_s1", "g+10_none_gt_s1",
+                                                     "g+10_paper_gt_s1", "results.json", "table1.md"]
+    for r in results:  # every run folder complete, made by the code of this tree
+        report = json.loads((out / f"g{r['row']}_{r['case'].replace('+', '_')}_s1" / "report.json").read_text())
+        assert report["phase"] == "complete" and report["dots_painted"] == 13
+    rerun = subprocess.run([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "0", "10",
+                            "--cases", "paper+gt", "none+gt", "--drawing", str(FIXTURES / "short_drawing.csv"),
+                            "--first-instance", str(FIRST_INSTANCE), "--out", str(out)],
+                           capture_output=True, text=True, timeout=60)
+    assert rerun.returncode == 0 and "4 runs already done" in rerun.stdout and "0 to run" in rerun.stdout
