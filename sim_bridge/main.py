@@ -37,6 +37,7 @@ from sim_bridge import world
 from sim_bridge.battery import BatteryParams
 from sim_bridge.cli import parse_args
 from sim_bridge.crew import GroundCrew
+from sim_bridge.flight_log import FlightLog
 from sim_bridge.sensors import ImuNoise
 from sim_bridge.tracker_link import TrackerLink
 from sim_bridge.vehicle import CONTROL_DT_S, SimVehicle
@@ -74,6 +75,7 @@ class SimRunner:
         self.api = self.api_state.link
         self.crew = GroundCrew(self.vehicle, scenario.battery.swap_time_s, scenario.battery.placement_scatter_m, np.random.default_rng([args.seed, 2]),
                                self.node.status_text)
+        self.flight_log = FlightLog(args.flight_log) if args.flight_log is not None else None
         self.session = session
         self.stop = False
         self._ack_ms = -1
@@ -113,10 +115,18 @@ class SimRunner:
                 self.node.flush()  # interactive clients get telemetry at once
             mark = self.vehicle.step(CONTROL_DT_S)
             if mark is not None:
-                position, _ = self.vehicle.true_pose_w()
-                mark.drone_rho = (self.tracker.vo.true_in_frame(position) if self.tracker is not None
-                                  else frames.wall_to_rho(position, self.vehicle.origin_w, self.vehicle.gamma_rad))
+                mark.drone_rho = self._truth_rho(self.vehicle.true_pose_w()[0])
                 self.session.put(bus.paint_mark_key(self.args.vehicle, mark.mark), bus.encode(self._mark_payload(mark)))
+        if self.flight_log is not None and self.flight_log.due(self.vehicle.time_s()):
+            position, r_w_flu = self.vehicle.true_pose_w()
+            commander = self.node.commander
+            self.flight_log.write(self.vehicle.time_s(), position, r_w_flu, self._truth_rho(position), self.node.pose,
+                                  self.vehicle.battery.remaining_fraction(), commander.armed, commander.mode.name)
+
+    def _truth_rho(self, position_w: np.ndarray) -> np.ndarray:
+        """Ground truth in the frame the mission computer works in (the tracker's, in vo)."""
+        return (self.tracker.vo.true_in_frame(position_w) if self.tracker is not None
+                else frames.wall_to_rho(position_w, self.vehicle.origin_w, self.vehicle.gamma_rad))
 
     def _dispatch_link(self, name: str) -> None:
         state = self.node.link_state(name)
@@ -223,6 +233,8 @@ def main(argv: list[str] | None = None) -> int:
             runner.run()
         finally:
             runner.node.close()
+            if runner.flight_log is not None:
+                runner.flight_log.close()
     return 0
 
 

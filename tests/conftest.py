@@ -54,3 +54,24 @@ def run_dotpaint_all(arg_lists: list[list[str]], timeout: float = 300) -> list[s
         out, err = p.communicate(timeout=timeout)
         done.append(subprocess.CompletedProcess([sys.executable, "-m", "tools.cli", *args], p.returncode, out, err))
     return done
+
+
+def headless_chromium() -> str:
+    """The Chromium binary for report checks; the test is skipped where none is installed
+    (.ci/run installs Debian's)."""
+    import shutil
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        path = shutil.which(name)
+        if path:
+            return path
+    pytest.skip("no headless Chromium here (apt-get install chromium)")
+
+
+def open_in_chromium(page: Path, screenshot: Path, height_px: int = 6000) -> str:
+    """Load ``page`` in headless Chromium: its DOM after load, and a screenshot of it."""
+    browser = headless_chromium()
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", "--virtual-time-budget=5000"]
+    subprocess.run([browser, *flags, f"--window-size=1100,{height_px}", f"--screenshot={screenshot}", page.as_uri()],
+                   capture_output=True, timeout=120, check=True)
+    return subprocess.run([browser, *flags, "--dump-dom", page.as_uri()], capture_output=True, text=True,
+                          timeout=120, check=True).stdout

@@ -95,3 +95,22 @@ def test_vo_mission_flies_on_board_localisation_only(tmp_path):
     assert report["rmse_cm"] < 10
     for plot in ("drawing.png", "estimates.png", "errors.png"):
         assert (out / plot).exists()
+
+
+def test_report_html_shows_every_figure_in_a_browser(short_run, tmp_path):
+    import re
+
+    from conftest import open_in_chromium
+    from tools.run_report import FIGURES
+    _, out = short_run
+    page = out / "report.html"
+    shot = tmp_path / "report.png"
+    dom = open_in_chromium(page, shot)
+    figures = 1 + len(FIGURES)  # the MuJoCo picture and the plots
+    assert f'data-loaded="{figures}/{figures}"' in dom  # every image decoded: none broken
+    assert len(re.findall(r"<figure>", dom)) == figures and "No 3D picture" not in dom
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    pixels = plt.imread(shot)
+    assert pixels.shape[0] > 3000 and pixels.std() > 0.05  # a page of pictures, not a blank one

@@ -14,6 +14,7 @@ SUBCOMMANDS = {
     "gcs": ("module", "tools.gcs", "ground station: upload a drawing, start, follow"),
     "monitor": ("module", "tools.monitor", "live dot state from zenoh"),
     "run": ("module", "tools.run", "a whole mission end to end, with results"),
+    "report": ("module", "tools.run_report", "a run folder's report.html (again)"),
 }
 
 

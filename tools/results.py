@@ -1,4 +1,4 @@
-"""Scoring a run: paint marks matched to planned dots, dots.csv, report.json, drawing.png.
+"""Scoring a run: paint marks matched to planned dots, dots.csv, report.json.
 
 A dot's ``ref`` is its desired position on the real wall's surface (R_w):
 the drawing point the mission computer planned, placed on the true wall by
@@ -177,65 +177,3 @@ def write_report(path: Path, score: Score, estimate: bus.WallEstimate | None, me
     }
     path.write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
     return report
-
-
-def plot_drawing(path: Path, score: Score, title: str) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(9, 5.4))
-    ref = np.array([d.ref_w for d in score.dots])
-    ax.scatter(ref[:, 0], ref[:, 2], s=30, facecolors="none", edgecolors="tab:blue", label="desired")
-    hits = [(d.ref_w, d.hit_w) for d in score.dots if d.hit_w is not None]
-    if hits:
-        h = np.array([hw for _, hw in hits])
-        ax.scatter(h[:, 0], h[:, 2], s=12, color="goldenrod", label="obtained")
-        for rw, hw in hits:
-            ax.plot([rw[0], hw[0]], [rw[2], hw[2]], color="grey", lw=0.6)
-    if score.stray_marks:
-        s = np.array([m.pos_w for m in score.stray_marks])
-        ax.scatter(s[:, 0], s[:, 2], marker="x", color="red", label="stray marks")
-    ax.set_xlabel("x_w (m)")
-    ax.set_ylabel("z_w (m)")
-    ax.set_aspect("equal")
-    ax.set_title(title)
-    ax.legend(loc="lower right")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def plot_history(estimates_path: Path, errors_path: Path, score: Score, estimates: list[bus.WallEstimate],
-                 truth: dict) -> None:
-    """The paper's Figures 8-9 (delta and gamma estimates over time) and 11 (per-dot error over time).
-
-    The truth lines are the placement; the paper's estimator converges to
-    delta_y plus the pad's lever arm, and delta_x is unobservable (README).
-    """
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
-    t = [e.time_s for e in estimates]
-    for ax, key, label in zip(axes, ("delta_x_m", "delta_y_m", "gamma_deg"), ("δx (m)", "δy (m)", "γ (deg)")):
-        ax.step(t, [getattr(e, key) for e in estimates], where="post", label="estimate")
-        ax.axhline(truth[key], color="grey", ls="--", label="placement")
-        ax.set_ylabel(label)
-    axes[0].legend(loc="best")
-    axes[-1].set_xlabel("simulated time (s)")
-    fig.tight_layout()
-    fig.savefig(estimates_path, dpi=100)
-    plt.close(fig)
-
-    fig, ax = plt.subplots(figsize=(8, 3.5))
-    pts = [(d.contact_time_s, 100 * np.linalg.norm(d.hit_w - d.ref_w)) for d in score.dots
-           if d.kind == "drawing" and d.hit_w is not None and d.contact_time_s is not None]
-    if pts:
-        ax.plot(*zip(*pts), ".-", lw=0.6)
-    ax.set_xlabel("simulated time (s)")
-    ax.set_ylabel("dot error (cm)")
-    fig.tight_layout()
-    fig.savefig(errors_path, dpi=100)
-    plt.close(fig)

@@ -4,7 +4,8 @@ Checks every input first (nothing starts, no folder is left, exit 2), then
 starts the simulator (with the autopilot), the mission computer and the
 ground-station upload, follows progress on zenoh, restarts a mission
 computer that dies (it resumes from its journal), stops everything, and
-writes dots.csv, report.json and drawing.png into ``--out``.
+writes dots.csv, report.json, report.html (:mod:`tools.run_report`) and the
+recordings a replay is made of (flight.csv, bus.jsonl, flight.tlog) into ``--out``.
 
 Exit status: 0 every planned dot painted exactly once and the mission
 complete; 1 the mission ended otherwise (failed, a dot missed or painted
@@ -43,9 +44,10 @@ from dotpaint.ports import check_free, instance_ports
 from dotpaint.px4 import LinkPorts
 from dotpaint.scenario import BUILTIN, ScenarioError, load_scenario
 from dotpaint.wall import PROJECTIONS
-from tools import results
+from tools import results, run_report
 from tools.faults import Flood, LossyRelay, PhaseFault
 from tools.provenance import run_provenance
+from tools.recording import BusRecording
 
 STOP_GRACE_S = 5.0
 HOSTILE_RATE_HZ = 20_000  # hostile frames per second and port (--hostile)
@@ -85,7 +87,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="fault: send N hostile MAVLink frames at every MAVLink port during the mission")
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--no-plots", action="store_true",
-                   help="skip drawing.png, estimates.png and errors.png (about 1 s of CPU per run, e.g. in sweeps)")
+                   help="skip report.html and its figures (about 2 s of CPU per run)")
     return p.parse_args(argv)
 
 
@@ -233,7 +235,8 @@ def main(argv: list[str] | None = None) -> int:
         "sim": spawn(["sim_bridge", "--lockstep", "--scenario", args.scenario, "--gamma", str(args.gamma),
                       "--delta-x", str(args.delta_x), "--delta-y", str(args.delta_y), "--seed", str(args.seed),
                       "--instance", str(args.instance), "--state-dir", str(out / "vehicle"),
-                      "--tlog", str(out / "flight.tlog"), "--localization", args.localization, *sim_signing,
+                      "--tlog", str(out / "flight.tlog"), "--flight-log", str(out / "flight.csv"),
+                      "--localization", args.localization, *sim_signing,
                       *(["--lockstep-timeout", "0.5"] if freeze else []),
                       *(["--battery-capacity", str(args.battery_capacity)] if args.battery_capacity else []),
                       *(["--swap-time", str(args.swap_time)] if args.swap_time is not None else [])],
@@ -245,6 +248,7 @@ def main(argv: list[str] | None = None) -> int:
     session = zenoh.open(bus.loopback_config(connect_ports=[mission_zport, sim_zport]))
     flood = None
     outcome = None  # (exit code, message) of a run that did not end by itself
+    recording = BusRecording(session, vehicle, out / "bus.jsonl")
     try:
         session.declare_subscriber(bus.status_key(vehicle), progress.on_status)
         session.declare_subscriber(bus.estimate_key(vehicle), progress.on_estimate)
@@ -293,6 +297,7 @@ def main(argv: list[str] | None = None) -> int:
         stop_all(list(procs.values()))
         if relay is not None:
             relay.stop()
+        recording.close()
         session.close()
     if outcome is not None:
         print(f"\ndotpaint run: {outcome[1]}; logs in {out}", file=sys.stderr)
@@ -330,11 +335,8 @@ def main(argv: list[str] | None = None) -> int:
             "score": report["wall_model"]}, indent=2) + "\n")
     results.write_localizer_csv(out / "localizer.csv", score, wall, math.radians(args.gamma))
     if not args.no_plots:
-        results.plot_drawing(out / "drawing.png", score,
-                             f"{args.scenario} ({args.projection}), gamma={args.gamma:+g} deg, "
-                             f"{args.estimator}+{args.localization}: RMSE {report['rmse_cm']:.2f} cm")
-        results.plot_history(out / "estimates.png", out / "errors.png", score, progress.estimates,
-                             {"delta_x_m": args.delta_x, "delta_y_m": args.delta_y, "gamma_deg": args.gamma})
+        render_3d(args, out)
+        run_report.write_report(out)
     if not args.quiet:
         print(json.dumps({k: report[k] for k in ("rmse_cm", "dots_planned", "dots_painted", "stray_marks", "sorties",
                                                   "sim_time_s", "wall_time_s", "real_time_factor")}))
@@ -346,6 +348,14 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return EXIT_MISSION
     return 0
+
+
+def render_3d(args: argparse.Namespace, out: Path) -> None:
+    """wall_3d.png by MuJoCo off-screen (the simulator's model of the world: its own process)."""
+    with open(out / "render.log", "w") as log:
+        subprocess.run([sys.executable, "-m", "sim_bridge.render", "--scenario", args.scenario, "--gamma", str(args.gamma),
+                        "--delta-x", str(args.delta_x), "--delta-y", str(args.delta_y), "--dots", str(out / "dots.csv"),
+                        "--out", str(out / "wall_3d.png")], stdout=log, stderr=subprocess.STDOUT)
 
 
 def wait_for_zenoh(session: zenoh.Session, vehicle: str, procs: dict[str, subprocess.Popen],
