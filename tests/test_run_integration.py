@@ -114,3 +114,27 @@ def test_report_html_shows_every_figure_in_a_browser(short_run, tmp_path):
     import matplotlib.pyplot as plt
     pixels = plt.imread(shot)
     assert pixels.shape[0] > 3000 and pixels.std() > 0.05  # a page of pictures, not a blank one
+
+
+def test_replay_opens_in_foxglove_s_reader(short_run):
+    """replay.mcap read back with Foxglove's own MCAP reader and protobuf decoder."""
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+    _, out = short_run
+    report = json.loads((out / "report.json").read_text())
+    with open(out / "replay.mcap", "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        topics = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+        entities = {}
+        for _, channel, _, decoded in reader.iter_decoded_messages(
+                topics=["/scene/world", "/scene/desired", "/scene/paint", "/scene/drone"]):
+            for entity in decoded.entities:
+                entities.setdefault(channel.topic, set()).add(entity.id)
+    assert topics["/tf"] == "foxglove.FrameTransform" and topics["/scene/paint"] == "foxglove.SceneUpdate"
+    assert {"/battery", "/vehicle", "/mission", "/scene/trajectory/true", "/scene/trajectory/estimated",
+            "/scene/wall_model"} <= set(topics)
+    assert len(entities["/scene/paint"]) == report["dots_painted"] + report["stray_marks"] == 13
+    assert entities["/scene/world"] == {"wall", "home_pad"} and entities["/scene/drone"] == {"drone"}
+    start_s, end_s = summary.statistics.message_start_time * 1e-9, summary.statistics.message_end_time * 1e-9
+    assert start_s == 0.0 and report["sim_time_s"] - 1.0 <= end_s <= report["sim_time_s"] + 1.0

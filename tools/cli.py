@@ -15,6 +15,7 @@ SUBCOMMANDS = {
     "monitor": ("module", "tools.monitor", "live dot state from zenoh"),
     "run": ("module", "tools.run", "a whole mission end to end, with results"),
     "report": ("module", "tools.run_report", "a run folder's report.html (again)"),
+    "replay": ("module", "tools.replay", "a run folder as an MCAP file for Foxglove (3D, plots, timeline)"),
 }
 
 

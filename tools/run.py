@@ -4,8 +4,9 @@ Checks every input first (nothing starts, no folder is left, exit 2), then
 starts the simulator (with the autopilot), the mission computer and the
 ground-station upload, follows progress on zenoh, restarts a mission
 computer that dies (it resumes from its journal), stops everything, and
-writes dots.csv, report.json, report.html (:mod:`tools.run_report`) and the
-recordings a replay is made of (flight.csv, bus.jsonl, flight.tlog) into ``--out``.
+writes dots.csv, report.json, report.html (:mod:`tools.run_report`), the
+replay.mcap for Foxglove (:mod:`tools.replay`) and the recordings both are
+made of (flight.csv, bus.jsonl, flight.tlog) into ``--out``.
 
 Exit status: 0 every planned dot painted exactly once and the mission
 complete; 1 the mission ended otherwise (failed, a dot missed or painted
@@ -44,7 +45,7 @@ from dotpaint.ports import check_free, instance_ports
 from dotpaint.px4 import LinkPorts
 from dotpaint.scenario import BUILTIN, ScenarioError, load_scenario
 from dotpaint.wall import PROJECTIONS
-from tools import results, run_report
+from tools import replay, results, run_report
 from tools.faults import Flood, LossyRelay, PhaseFault
 from tools.provenance import run_provenance
 from tools.recording import BusRecording
@@ -87,7 +88,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="fault: send N hostile MAVLink frames at every MAVLink port during the mission")
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--no-plots", action="store_true",
-                   help="skip report.html and its figures (about 2 s of CPU per run)")
+                   help="skip report.html, its figures and replay.mcap (about 2 s of CPU per run)")
     return p.parse_args(argv)
 
 
@@ -337,6 +338,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_plots:
         render_3d(args, out)
         run_report.write_report(out)
+        replay.write_replay(out)
     if not args.quiet:
         print(json.dumps({k: report[k] for k in ("rmse_cm", "dots_planned", "dots_painted", "stray_marks", "sorties",
                                                   "sim_time_s", "wall_time_s", "real_time_factor")}))

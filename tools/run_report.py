@@ -42,6 +42,7 @@ class RunRecord:
     estimates: list[bus.WallEstimate]
     wall_models: list[bus.WallModel]
     statuses: list[bus.MissionStatus]
+    marks: list[dict]  # the simulator's paint marks (ground truth): mark, pos_w, time_s, surface
     flight: dict[str, np.ndarray] | None
     wall: WallGeometry
     placement: dict[str, float]  # the true delta_x_m, delta_y_m, gamma_deg
@@ -69,7 +70,7 @@ def load_run(folder: Path) -> RunRecord:
     run_args = (report.get("provenance") or {}).get("run_args", {})
     placement = {"delta_x_m": run_args.get("delta_x", 0.0), "delta_y_m": run_args.get("delta_y", -1.1),
                  "gamma_deg": report.get("gamma_deg", run_args.get("gamma", 0.0))}
-    estimates, models, statuses, contact = [], [], [], {}
+    estimates, models, statuses, marks, contact = [], [], [], [], {}
     if (folder / "bus.jsonl").exists():
         for key, value in read_recording(folder / "bus.jsonl"):
             topic = key.split("/", 2)[-1]
@@ -81,9 +82,11 @@ def load_run(folder: Path) -> RunRecord:
                 statuses.append(bus.from_dict(bus.MissionStatus, value))
             elif topic.startswith("mission/dot/") and value.get("contact_time_s") is not None:
                 contact[int(value["index"])] = float(value["contact_time_s"])
+            elif topic.startswith("sim/paint/"):
+                marks.append(value)
     flight = read_flight_log(folder / "flight.csv") if (folder / "flight.csv").exists() else None
     scenario = load_scenario(run_args.get("scenario", report.get("scenario", "flat")))
-    return RunRecord(folder, report, _read_dots(folder / "dots.csv"), contact, estimates, models, statuses, flight,
+    return RunRecord(folder, report, _read_dots(folder / "dots.csv"), contact, estimates, models, statuses, marks, flight,
                      scenario.wall_geometry(), placement)
 
 
@@ -166,7 +169,7 @@ def yaw_figure(run: RunRecord):
     return fig
 
 
-def _estimated_flat_wall_w(run: RunRecord, estimate: bus.WallEstimate, xs: np.ndarray) -> np.ndarray:
+def estimated_flat_wall_w(run: RunRecord, estimate: bus.WallEstimate, xs: np.ndarray) -> np.ndarray:
     """Where the paper's estimate puts the wall surface, seen in the true R_w.  Its contacts are
     centres of gravity, so its delta_y holds the pad's reach: the surface is that far beyond."""
     g_hat, g = math.radians(estimate.gamma_deg), math.radians(run.placement["gamma_deg"])
@@ -191,7 +194,7 @@ def wall_model_figure(run: RunRecord):
                     label="model" if k == 0 else None)
     elif run.estimates:
         xs = np.linspace(v[0, 0], v[-1, 0], 50)
-        line = _estimated_flat_wall_w(run, run.estimates[-1], xs)
+        line = estimated_flat_wall_w(run, run.estimates[-1], xs)
         ax.plot(line[:, 0], line[:, 1], color="tab:red", lw=1.5, label="estimated wall")
     hits = np.array([d["hit"] for d in run.dots if d["hit"] is not None])
     if len(hits):
