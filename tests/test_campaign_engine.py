@@ -53,7 +53,7 @@ def test_campaign_on_a_local_cluster_survives_a_killed_worker(tmp_path):
                                                               ("+10", "none+gt"), ("+10", "paper+gt")]
     assert "[done 4/4, running 0, failed 0" in output
     assert sorted(p.name for p in out.iterdir()) == ["g+0_none_gt_s1", "g+0_paper_gt_s1", "g+10_none_gt_s1",
-                                                     "g+10_paper_gt_s1", "results.json", "table1.md"]
+                                                     "g+10_paper_gt_s1", "report.html", "results.json", "table1.md"]
     for r in results:  # every run folder complete, made by the code of this tree
         report = json.loads((out / f"g{r['row']}_{r['case'].replace('+', '_')}_s1" / "report.json").read_text())
         assert report["phase"] == "complete" and report["dots_painted"] == 13
@@ -62,3 +62,21 @@ def test_campaign_on_a_local_cluster_survives_a_killed_worker(tmp_path):
                             "--first-instance", str(FIRST_INSTANCE), "--out", str(out)],
                            capture_output=True, text=True, timeout=60)
     assert rerun.returncode == 0 and "4 runs already done" in rerun.stdout and "0 to run" in rerun.stdout
+
+
+def test_campaign_report_opens_in_a_browser_and_links_every_run(tmp_path):
+    import re
+
+    from conftest import headless_chromium, open_in_chromium
+    headless_chromium()
+    out = tmp_path / "campaign"
+    proc = subprocess.run([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "0", "--cases",
+                           "none+gt", "--seeds", "1", "2", "--drawing", str(FIXTURES / "three_dots.csv"), "--jobs", "2",
+                           "--first-instance", str(FIRST_INSTANCE + 10), "--out", str(out)],
+                          capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    dom = open_in_chromium(out / "report.html", tmp_path / "campaign.png", height_px=1500)
+    assert 'data-loaded="1/1"' in dom and "paper: none+GT" in dom
+    links = re.findall(r"href=\"([^\"]+)\"", dom)
+    assert sorted(links) == ["g+0_none_gt_s1/report.html", "g+0_none_gt_s2/report.html"]
+    assert all((out / link).exists() for link in links)

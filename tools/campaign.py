@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tools import run as dotpaint_run
+from tools.campaign_report import write_campaign_report
 from tools.engine import EngineOptions, RunOutcome, RunSpec, run_all
 from tools.provenance import run_provenance, same_run
 
@@ -262,6 +263,10 @@ def main(argv: list[str] | None = None) -> int:
     (out / "results.json").write_text(json.dumps(results, indent=2))
     md = render(args, rows, results)
     (out / (f"table{args.table}.md" if not args.scenarios else "scenarios.md")).write_text(md)
+    by_label = {row.label: row for row in rows}
+    title = f"dotpaint campaign: table {args.table}" if not args.scenarios else "dotpaint campaign: scenarios"
+    write_campaign_report(out, title, md, rows, args.cases, results,
+                          lambda r: run_name(by_label[r["row"]], r["case"], r["seed"]))
     print(md)
     return 0 if all(r["exit"] == 0 for r in results) else 1
 

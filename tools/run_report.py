@@ -251,14 +251,14 @@ FIGURES = [  # (file written beside the report or None, caption, function)
 ]
 
 
-def _png(fig) -> bytes:
+def figure_png(fig) -> bytes:
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=FIGURE_DPI)
     _pyplot().close(fig)
     return buffer.getvalue()
 
 
-def _img(png: bytes, alt: str) -> str:
+def img_tag(png: bytes, alt: str) -> str:
     return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{base64.b64encode(png).decode()}">'
 
 
@@ -296,15 +296,15 @@ def write_report(folder: Path) -> Path:
              + "</table>"]
     picture = folder / "wall_3d.png"
     if picture.exists():
-        parts.append(f"<figure>{_img(picture.read_bytes(), 'painted wall in 3D')}<figcaption>The painted wall, "
+        parts.append(f"<figure>{img_tag(picture.read_bytes(), 'painted wall in 3D')}<figcaption>The painted wall, "
                      "rendered by MuJoCo off-screen (paper Figs. 12, 17)</figcaption></figure>")
     else:
         parts.append("<p class='bad'>No 3D picture: wall_3d.png is missing (see the run's render.log).</p>")
     for filename, caption, make in FIGURES:
-        png = _png(make(run))
+        png = figure_png(make(run))
         if filename is not None:
             (folder / filename).write_bytes(png)
-        parts.append(f"<figure>{_img(png, caption)}<figcaption>{html.escape(caption)}</figcaption></figure>")
+        parts.append(f"<figure>{img_tag(png, caption)}<figcaption>{html.escape(caption)}</figcaption></figure>")
     parts.append(IMAGE_CHECK + "</body></html>\n")
     path = folder / "report.html"
     path.write_text("".join(parts), encoding="utf-8")
