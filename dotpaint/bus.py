@@ -115,6 +115,7 @@ class MissionStatus:
     time_s: float
     message: str = ""
     sortie: int = 0  # take-offs so far (battery sorties)
+    battery_fraction: float | None = None  # the autopilot's BATTERY_STATUS, once one arrived
 
 
 @dataclass

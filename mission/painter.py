@@ -256,5 +256,6 @@ class PaintMission(SortieLifecycle):
     def publish_status(self, now_s: float) -> None:
         painted = sum(1 for s in self.states if s.painted)
         current = self.current if self.phase in (Phase.GOTO, Phase.APPROACH, Phase.RETREAT) else None
+        battery = self.vehicle.battery_fraction if self.vehicle.battery_seen else None
         self.publisher.mission_status(bus.MissionStatus(self.phase.value, len(self.plan), painted, current, now_s,
-                                                        self.message, self.sortie))
+                                                        self.message, self.sortie, battery))

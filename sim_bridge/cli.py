@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 from autopilot.link import LinkConfig
@@ -25,6 +26,7 @@ def parse_args(argv: list[str] | None = None, description: str = "") -> argparse
     p.add_argument("--instance", type=int, default=0, help="PX4 SITL instance: every port + N")
     p.add_argument("--lockstep", action="store_true", help="advance only with the mission computer")
     p.add_argument("--speed", type=float, default=1.0, help="wall-clock speed factor without lockstep")
+    p.add_argument("--viewer", action="store_true", help="show the simulation in MuJoCo's viewer (needs a display)")
     p.add_argument("--lockstep-timeout", type=float, metavar="S",
                    help="the world goes on (in real time) when the mission computer has not answered a frame for "
                         "S wall-clock seconds, and back in step when it answers again (default: it always waits)")
@@ -59,6 +61,9 @@ def parse_args(argv: list[str] | None = None, description: str = "") -> argparse
         p.error(str(exc))
     if args.speed <= 0:
         p.error("--speed must be > 0")
+    if args.viewer and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        p.error("--viewer needs a display, and neither DISPLAY nor WAYLAND_DISPLAY is set (a headless machine?): "
+                "run without --viewer and look at a run's report.html or replay.mcap (dotpaint replay) instead")
     if args.world.battery.capacity_mah <= 0 or not 0.0 <= args.battery_start <= 1.0:
         p.error("--battery-capacity must be > 0 and --battery-start within 0..1")
     if args.zenoh_port is None:

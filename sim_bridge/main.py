@@ -45,6 +45,7 @@ from sim_bridge.vo import VoParams
 
 FRAME_TICKS = 5  # 20 ms lockstep frame
 IDLE_RESEND_S = 0.5  # frame mark + heartbeat again while no mission computer answers yet
+VIEWER_SYNC_S = 1 / 30  # the viewer is redrawn at most this often (wall clock)
 GREETING_S = 0.1  # lockstep, before the first frame: a heartbeat this often until the mission computer is heard
 LOCKSTEP_RESEND_S = 0.01  # an overdue answer: the frame (or its answer) was lost, send the frame again
 
@@ -76,6 +77,11 @@ class SimRunner:
         self.crew = GroundCrew(self.vehicle, scenario.battery.swap_time_s, scenario.battery.placement_scatter_m, np.random.default_rng([args.seed, 2]),
                                self.node.status_text)
         self.flight_log = FlightLog(args.flight_log) if args.flight_log is not None else None
+        self.viewer = None
+        if args.viewer:
+            import mujoco.viewer  # only with a display: it loads GLFW
+            self.viewer = mujoco.viewer.launch_passive(self.vehicle.model, self.vehicle.data)
+        self._viewer_synced = 0.0
         self.session = session
         self.stop = False
         self._ack_ms = -1
@@ -206,6 +212,18 @@ class SimRunner:
             else:
                 self._keep_real_time(start_wall, start_sim, self.args.speed)
             previous_frame_ms = self.vehicle.time_us() // 1000
+            self._sync_viewer()
+
+    def _sync_viewer(self) -> None:
+        """Show the latest state; a closed viewer window is left closed, the simulation goes on."""
+        now = time.monotonic()
+        if self.viewer is None or now - self._viewer_synced < VIEWER_SYNC_S:
+            return
+        self._viewer_synced = now
+        if self.viewer.is_running():
+            self.viewer.sync()
+        else:
+            self.viewer = None
 
     def _apply_api(self) -> None:
         self._api_queue.extend(self.api.receive())
@@ -235,6 +253,8 @@ def main(argv: list[str] | None = None) -> int:
             runner.node.close()
             if runner.flight_log is not None:
                 runner.flight_log.close()
+            if runner.viewer is not None:
+                runner.viewer.close()
     return 0
 
 

@@ -1,6 +1,9 @@
 """Bad input is refused before anything starts: one line naming the file, line and field (or the
 option), exit 2, no result folder left behind, no process started."""
+import os
 import socket
+import subprocess
+import sys
 
 import pytest
 
@@ -118,3 +121,11 @@ def test_instance_shifts_every_port_in_every_command():
     assert mission.zenoh_port == ports["mission_zenoh"].number == 7477 and mission.vehicle == "v3"
     assert mission.port == ports["mission_api"].number == 14543
     assert {link.local_port for link in sim.links} == {ports["sim_gcs"].number, ports["sim_api"].number}
+
+
+def test_sim_viewer_without_a_display_says_why(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    proc = subprocess.run([sys.executable, "-m", "tools.cli", "sim", "--viewer", "--instance", str(INSTANCE)],
+                          capture_output=True, text=True, timeout=60, env=env)
+    assert proc.returncode == 2
+    assert "--viewer needs a display" in proc.stderr and "DISPLAY" in proc.stderr

@@ -1,0 +1,49 @@
+"""``dotpaint monitor`` follows a real mission: redrawn in place on a terminal, one line per change when piped."""
+import os
+import pty
+import subprocess
+import sys
+import time
+
+from conftest import FIXTURES
+
+INSTANCE = 16
+
+
+def _start_monitor(stdout) -> subprocess.Popen:
+    """The monitor, once the mission computer answers (it exits 2 until then)."""
+    deadline = time.monotonic() + 30
+    while True:
+        proc = subprocess.Popen([sys.executable, "-m", "tools.cli", "monitor", "--instance", str(INSTANCE)],
+                                stdout=stdout, stderr=subprocess.PIPE)
+        try:
+            if proc.wait(1.0) != 2 or time.monotonic() > deadline:
+                return proc
+        except subprocess.TimeoutExpired:
+            return proc  # connected and following
+        time.sleep(0.2)
+
+
+def test_monitor_redraws_a_dashboard_until_the_mission_completes(tmp_path):
+    run = subprocess.Popen([sys.executable, "-m", "tools.cli", "run", "--drawing", str(FIXTURES / "short_drawing.csv"),
+                            "--instance", str(INSTANCE), "--out", str(tmp_path / "run"), "--quiet", "--no-plots"],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    main, terminal = pty.openpty()  # the monitor's stdout is a terminal: the dashboard mode
+    monitor = _start_monitor(terminal)
+    os.close(terminal)
+    output = b""
+    while True:
+        try:
+            chunk = os.read(main, 65536)
+        except OSError:  # the monitor closed its end
+            break
+        if not chunk:
+            break
+        output += chunk
+    assert monitor.wait(60) == 0
+    assert run.wait(120) == 0, run.stderr.read()
+    text = output.decode()
+    assert "\x1b[2K" in text and "\x1b[" in text.split("\x1b[2K", 2)[-1]  # lines cleared and redrawn in place
+    final = text.rsplit("dotpaint v16", 1)[-1]
+    assert "phase    complete" in final and "13/13" in final and "#" * 40 in final
+    assert "battery " in final and "gamma = +10" in final and "painted at" in final
