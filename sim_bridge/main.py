@@ -214,6 +214,14 @@ class SimRunner:
             previous_frame_ms = self.vehicle.time_us() // 1000
             self._sync_viewer()
 
+    def close_viewer(self) -> None:
+        """Close the window and wait for the viewer's thread: GLFW torn down at exit under a
+        running viewer thread crashes the process."""
+        self.viewer.close()
+        deadline = time.monotonic() + 5.0
+        while self.viewer.is_running() and time.monotonic() < deadline:
+            time.sleep(0.02)
+
     def _sync_viewer(self) -> None:
         """Show the latest state; a closed viewer window is left closed, the simulation goes on."""
         now = time.monotonic()
@@ -254,7 +262,7 @@ def main(argv: list[str] | None = None) -> int:
             if runner.flight_log is not None:
                 runner.flight_log.close()
             if runner.viewer is not None:
-                runner.viewer.close()
+                runner.close_viewer()
     return 0
 
 

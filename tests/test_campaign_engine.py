@@ -34,7 +34,7 @@ def test_campaign_on_a_local_cluster_survives_a_killed_worker(tmp_path):
     out = tmp_path / "campaign"
     proc = subprocess.Popen([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "0", "10",
                              "--cases", "paper+gt", "none+gt", "--drawing", str(FIXTURES / "short_drawing.csv"),
-                             "--jobs", "2", "--first-instance", str(FIRST_INSTANCE), "--out", str(out)],
+                             "--jobs", "2", "--first-instance", str(FIRST_INSTANCE), "--out", str(out), "--no-plots"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     killed = None
     deadline = time.monotonic() + 60

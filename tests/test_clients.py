@@ -1,4 +1,5 @@
-"""Real MAVLink clients against `dotpaint sim --scenario open` at speed 1 (wall clock)."""
+"""Real MAVLink clients against `dotpaint sim --scenario open`, its clock at SPEED x the wall clock
+(as PX4 SITL with PX4_SIM_SPEED_FACTOR: the clients' own timeouts stay in wall-clock seconds)."""
 import asyncio
 import subprocess
 import sys
@@ -11,12 +12,13 @@ from dotpaint.px4 import LinkPorts
 pytestmark = pytest.mark.xdist_group("test_clients")  # its module fixture runs once, on one worker
 
 INSTANCE = 70
+SPEED = 3.0
 
 
 @pytest.fixture(scope="module")
 def vehicle(tmp_path_factory):
     state = tmp_path_factory.mktemp("state")
-    proc = subprocess.Popen([sys.executable, "-m", "sim_bridge", "--scenario", "open", "--speed", "1",
+    proc = subprocess.Popen([sys.executable, "-m", "sim_bridge", "--scenario", "open", "--speed", str(SPEED),
                              "--instance", str(INSTANCE), "--state-dir", str(state)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     time.sleep(1.0)
@@ -63,11 +65,11 @@ def test_mavsdk_flies_arm_takeoff_offboard_rtl(vehicle):
             await offboard.set_position_ned(PositionNedYaw(1.0, 0.5, -2.0, 0.0))
             await offboard.start()
             await wait_for(tel.subscribe_flight_mode, lambda m: m == FlightMode.OFFBOARD, 3)
-            await asyncio.sleep(7.0)
+            await asyncio.sleep(7.0 / SPEED)  # 7 s of flight
             pv = await wait_for(tel.subscribe_position_velocity_ned, lambda p: True, 2)
             assert (pv.position.north_m, pv.position.east_m, pv.position.down_m) == pytest.approx((1.0, 0.5, -2.0), abs=0.1)
             await offboard.set_velocity_ned(VelocityNedYaw(0.0, -0.5, 0.0, 0.0))
-            await asyncio.sleep(2.0)
+            await asyncio.sleep(2.0 / SPEED)
             pv = await wait_for(tel.subscribe_position_velocity_ned, lambda p: True, 2)
             assert pv.velocity.east_m_s == pytest.approx(-0.5, abs=0.1)
             await offboard.stop()
@@ -106,13 +108,25 @@ def test_classic_grpc_mavsdk_sees_a_px4_quadrotor(vehicle):
 
 
 def test_mavproxy_detects_the_vehicle_and_its_mode(vehicle, tmp_path):
+    import selectors
     out = subprocess.Popen([sys.executable, "-m", "MAVProxy.mavproxy", f"--master=udpin:127.0.0.1:{vehicle.gcs_remote}",
                             "--non-interactive", f"--state-basedir={tmp_path}"],
                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    text = ""
+    selector = selectors.DefaultSelector()
+    selector.register(out.stdout, selectors.EVENT_READ)
+    deadline = time.monotonic() + 20  # a generous bound; it ends 2 s (several SYS_STATUS) after both lines
     try:
-        text = out.communicate(timeout=8)[0]
-    except subprocess.TimeoutExpired:
+        while time.monotonic() < deadline:
+            if "Detected vehicle 1:1" in text and "Mode LOITER" in text:
+                deadline = min(deadline, time.monotonic() + 2.0)
+            if selector.select(timeout=0.5):
+                line = out.stdout.readline()
+                if not line:
+                    break
+                text += line
+    finally:
         out.terminate()
-        text = out.communicate(timeout=10)[0]
+        text += out.communicate(timeout=10)[0]
     assert "Detected vehicle 1:1" in text and "Mode LOITER" in text
     assert "fence breach" not in text

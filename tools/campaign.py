@@ -85,6 +85,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         "otherwise each run folder comes back as an archive")
     p.add_argument("--out", default="runs/campaign")
     p.add_argument("--first-instance", type=int, default=30, help="the first vehicle instance tried on each host")
+    p.add_argument("--no-plots", action="store_true", help="runs without report.html, figures and replay.mcap")
     p.add_argument("--render-only", action="store_true", help="run nothing: tabulate what --out holds")
     p.add_argument("--rerun", nargs="*", default=[], metavar="CASE",
                    help="run these cases again even where --out already holds their reports (others resume)")
@@ -126,10 +127,10 @@ def finished(out: Path, row: Row, case: str, seed: int) -> dict | None:
     return _result(report, row, case, seed, 0 if report.get("exactly_once") else 1)
 
 
-def run_spec(row: Row, case: str, seed: int, ship_inputs: bool) -> RunSpec:
+def run_spec(row: Row, case: str, seed: int, ship_inputs: bool, no_plots: bool = False) -> RunSpec:
     """``ship_inputs``: the workers may not see this host's files: send the drawing and a
     scenario file along (their content is in the provenance, not their path)."""
-    argv = run_argv(row, case, seed)
+    argv = run_argv(row, case, seed) + (["--no-plots"] if no_plots else [])
     inputs = {}
     if ship_inputs:
         for option in ("--drawing", "--scenario"):
@@ -244,7 +245,8 @@ def main(argv: list[str] | None = None) -> int:
         grid = []
     where = args.scheduler or f"a local cluster of {args.jobs} workers"
     print(f"{len(results)} runs already done in {out} with this code, {len(grid)} to run on {where}", flush=True)
-    specs = [run_spec(row, c, sd, ship_inputs=bool(args.scheduler) and not args.shared_out) for row, c, sd in grid]
+    specs = [run_spec(row, c, sd, ship_inputs=bool(args.scheduler) and not args.shared_out, no_plots=args.no_plots)
+             for row, c, sd in grid]
 
     def on_outcome(spec: RunSpec, outcome: RunOutcome, progress: dict) -> None:
         r = collect(out, spec, outcome)
