@@ -80,3 +80,47 @@ def test_campaign_report_opens_in_a_browser_and_links_every_run(tmp_path):
     links = re.findall(r"href=\"([^\"]+)\"", dom)
     assert sorted(links) == ["g+0_none_gt_s1/report.html", "g+0_none_gt_s2/report.html"]
     assert all((out / link).exists() for link in links)
+
+
+def test_campaign_on_a_running_cluster_gets_its_runs_back_as_archives(tmp_path):
+    """--scheduler: a scheduler and a worker of their own (loopback); the worker runs in its own folder
+    and the drawing travels with the task; the run folders come back through Dask, complete."""
+    scheduler_file = tmp_path / "scheduler.json"
+    worker_dir = tmp_path / "worker"
+    worker_dir.mkdir()
+    drawing = tmp_path / "mine.csv"
+    drawing.write_text((FIXTURES / "three_dots.csv").read_text())
+    scheduler = subprocess.Popen(["dask", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                                  "--scheduler-file", str(scheduler_file)],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    worker = None
+    try:
+        deadline = time.monotonic() + 30
+        while not scheduler_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        time.sleep(0.2)
+        address = json.loads(scheduler_file.read_text())["address"]
+        worker = subprocess.Popen(["dask", "worker", address, "--host", "127.0.0.1", "--nthreads", "1",
+                                   "--nworkers", "1", "--no-dashboard", "--local-directory", str(worker_dir)],
+                                  cwd=worker_dir, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        out = tmp_path / "campaign"
+        proc = subprocess.run([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "0",
+                               "--cases", "none+gt", "--drawing", str(drawing), "--scheduler", address, "--no-plots",
+                               "--first-instance", str(FIRST_INSTANCE + 20), "--out", str(out)],
+                              capture_output=True, text=True, timeout=180)
+        drawing.unlink()  # the drawing's content is in the provenance, not its path
+        rerun = subprocess.run([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "0",
+                                "--cases", "none+gt", "--drawing", str(FIXTURES / "three_dots.csv"), "--render-only",
+                                "--out", str(out)], capture_output=True, text=True, timeout=60)
+    finally:
+        for p in (worker, scheduler):
+            if p is not None:
+                p.terminate()
+                p.wait(20)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert f"to run on {address}" in proc.stdout and "[done 1/1, running 0, failed 0" in proc.stdout
+    report = json.loads((out / "g+0_none_gt_s1" / "report.json").read_text())
+    assert report["phase"] == "complete" and report["exactly_once"] and report["dots_planned"] == 4
+    assert (out / "g+0_none_gt_s1" / "dots.csv").exists() and not list(out.glob(".*"))
+    assert not list(worker_dir.rglob("report.json"))  # nothing left on the worker's side
+    assert "1 runs already done" in rerun.stdout  # the same drawing elsewhere: the same run
