@@ -19,6 +19,7 @@ import collections
 import math
 import select
 import sys
+import threading
 import time
 
 import numpy as np
@@ -78,9 +79,12 @@ class SimRunner:
                                self.node.status_text)
         self.flight_log = FlightLog(args.flight_log) if args.flight_log is not None else None
         self.viewer = None
+        self._viewer_threads: list[threading.Thread] = []
         if args.viewer:
             import mujoco.viewer  # only with a display: it loads GLFW
+            before = set(threading.enumerate())
             self.viewer = mujoco.viewer.launch_passive(self.vehicle.model, self.vehicle.data)
+            self._viewer_threads = [t for t in threading.enumerate() if t not in before]
         self._viewer_synced = 0.0
         self.session = session
         self.stop = False
@@ -215,12 +219,11 @@ class SimRunner:
             self._sync_viewer()
 
     def close_viewer(self) -> None:
-        """Close the window and wait for the viewer's thread: GLFW torn down at exit under a
-        running viewer thread crashes the process."""
+        """Close the window and join the viewer's thread: GLFW torn down at exit while that thread
+        still destroys its window crashes the process (SIGSEGV, seen on Xvfb)."""
         self.viewer.close()
-        deadline = time.monotonic() + 5.0
-        while self.viewer.is_running() and time.monotonic() < deadline:
-            time.sleep(0.02)
+        for thread in self._viewer_threads:  # a daemon thread: exit would not wait for it
+            thread.join(timeout=5.0)
 
     def _sync_viewer(self) -> None:
         """Show the latest state; a closed viewer window is left closed, the simulation goes on."""

@@ -90,7 +90,7 @@ def test_campaign_on_a_running_cluster_gets_its_runs_back_as_archives(tmp_path):
     worker_dir.mkdir()
     drawing = tmp_path / "mine.csv"
     drawing.write_text((FIXTURES / "three_dots.csv").read_text())
-    scheduler = subprocess.Popen(["dask", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+    scheduler = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
                                   "--scheduler-file", str(scheduler_file)],
                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     worker = None
@@ -100,7 +100,7 @@ def test_campaign_on_a_running_cluster_gets_its_runs_back_as_archives(tmp_path):
             time.sleep(0.1)
         time.sleep(0.2)
         address = json.loads(scheduler_file.read_text())["address"]
-        worker = subprocess.Popen(["dask", "worker", address, "--host", "127.0.0.1", "--nthreads", "1",
+        worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--host", "127.0.0.1", "--nthreads", "1",
                                    "--nworkers", "1", "--no-dashboard", "--local-directory", str(worker_dir)],
                                   cwd=worker_dir, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         out = tmp_path / "campaign"
