@@ -1,4 +1,5 @@
-"""Campaigns on Dask distributed: a local cluster of 2 workers, a worker killed mid-run."""
+"""Campaigns on Dask distributed: a local cluster of 2 workers with a worker killed mid-run, and a
+running cluster (scheduler and worker of the test's own) that sends the runs back."""
 import fcntl
 import json
 import os
@@ -34,7 +35,7 @@ def test_campaign_on_a_local_cluster_survives_a_killed_worker(tmp_path):
     out = tmp_path / "campaign"
     proc = subprocess.Popen([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "0", "10",
                              "--cases", "paper+gt", "none+gt", "--drawing", str(FIXTURES / "short_drawing.csv"),
-                             "--jobs", "2", "--first-instance", str(FIRST_INSTANCE), "--out", str(out), "--no-plots"],
+                             "--jobs", "2", "--first-instance", str(FIRST_INSTANCE), "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     killed = None
     deadline = time.monotonic() + 60
@@ -62,24 +63,19 @@ def test_campaign_on_a_local_cluster_survives_a_killed_worker(tmp_path):
                             "--first-instance", str(FIRST_INSTANCE), "--out", str(out)],
                            capture_output=True, text=True, timeout=60)
     assert rerun.returncode == 0 and "4 runs already done" in rerun.stdout and "0 to run" in rerun.stdout
+    check_campaign_report(out, tmp_path, len(results))
 
 
-def test_campaign_report_opens_in_a_browser_and_links_every_run(tmp_path):
+def check_campaign_report(out, tmp_path, runs: int) -> None:
+    """The campaign's report.html in headless Chromium: its figure decoded, the table, a link to each
+    run's own report.html, every one there."""
     import re
 
-    from conftest import headless_chromium, open_in_chromium
-    headless_chromium()
-    out = tmp_path / "campaign"
-    proc = subprocess.run([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "0", "--cases",
-                           "none+gt", "--seeds", "1", "2", "--drawing", str(FIXTURES / "three_dots.csv"), "--jobs", "2",
-                           "--first-instance", str(FIRST_INSTANCE + 10), "--out", str(out)],
-                          capture_output=True, text=True, timeout=240)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
+    from conftest import open_in_chromium
     dom = open_in_chromium(out / "report.html", tmp_path / "campaign.png", height_px=1500)
     assert 'data-loaded="1/1"' in dom and "paper: none+GT" in dom
     links = re.findall(r"href=\"([^\"]+)\"", dom)
-    assert sorted(links) == ["g+0_none_gt_s1/report.html", "g+0_none_gt_s2/report.html"]
-    assert all((out / link).exists() for link in links)
+    assert len(links) == runs and all(link.endswith("/report.html") and (out / link).exists() for link in links)
 
 
 def test_campaign_on_a_running_cluster_gets_its_runs_back_as_archives(tmp_path):

@@ -98,6 +98,16 @@ def _pyplot():
     return plt
 
 
+def _finish(fig, ax, xlabel: str, ylabel: str, legend: dict | None = None):
+    """Axis labels, the legend (``legend``: its keyword arguments; None: no legend), a tight layout."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if legend is not None:
+        ax.legend(**legend)
+    fig.tight_layout()
+    return fig
+
+
 def drawing_figure(run: RunRecord):
     """Desired and obtained dots on the wall (paper Figs. 5, 15)."""
     plt = _pyplot()
@@ -114,13 +124,9 @@ def drawing_figure(run: RunRecord):
     if strays:
         s = np.array([m["pos_w"] for m in strays])
         ax.scatter(s[:, 0], s[:, 2], marker="x", color="red", label="stray marks")
-    ax.set_xlabel("x_w (m)")
-    ax.set_ylabel("z_w (m)")
     ax.set_aspect("equal")
     ax.set_title(f"{run.title}: RMSE {run.report.get('rmse_cm', math.nan):.2f} cm")
-    ax.legend(loc="lower right")
-    fig.tight_layout()
-    return fig
+    return _finish(fig, ax, "x_w (m)", "z_w (m)", dict(loc="lower right"))
 
 
 def estimates_figure(run: RunRecord):
@@ -148,10 +154,7 @@ def errors_figure(run: RunRecord):
                  for d in run.dots if d["kind"] == "drawing" and d["hit"] is not None and d["index"] in run.contact_time_s)
     if pts:
         ax.plot(*zip(*pts), ".-", lw=0.6)
-    ax.set_xlabel("simulated time (s)")
-    ax.set_ylabel("dot error (cm)")
-    fig.tight_layout()
-    return fig
+    return _finish(fig, ax, "simulated time (s)", "dot error (cm)", None)
 
 
 def yaw_figure(run: RunRecord):
@@ -162,11 +165,7 @@ def yaw_figure(run: RunRecord):
         ax.plot(run.flight["time_s"], np.degrees(run.flight["yaw_w_rad"]), lw=0.8, label="true yaw in R_w")
     for t in run.contact_time_s.values():
         ax.axvline(t, color="goldenrod", lw=0.3)
-    ax.set_xlabel("simulated time (s)")
-    ax.set_ylabel("yaw (deg)")
-    ax.legend(loc="best")
-    fig.tight_layout()
-    return fig
+    return _finish(fig, ax, "simulated time (s)", "yaw (deg)", dict(loc="best"))
 
 
 def estimated_flat_wall_w(run: RunRecord, estimate: bus.WallEstimate, xs: np.ndarray) -> np.ndarray:
@@ -199,11 +198,7 @@ def wall_model_figure(run: RunRecord):
     hits = np.array([d["hit"] for d in run.dots if d["hit"] is not None])
     if len(hits):
         ax.scatter(hits[:, 0], hits[:, 1], s=6, color="goldenrod", label="contacts")
-    ax.set_xlabel("x_w (m)")
-    ax.set_ylabel("y_w (m)")
-    ax.legend(loc="best")
-    fig.tight_layout()
-    return fig
+    return _finish(fig, ax, "x_w (m)", "y_w (m)", dict(loc="best"))
 
 
 def battery_figure(run: RunRecord):
@@ -215,12 +210,8 @@ def battery_figure(run: RunRecord):
         ax.plot(t, 100 * run.flight["battery_fraction"], color="tab:green", label="battery (%)")
         ax.fill_between(t, 0, 100, where=armed, color="tab:blue", alpha=0.12, label="armed")
     ax.set_ylim(0, 100)
-    ax.set_xlabel("simulated time (s)")
-    ax.set_ylabel("state of charge (%)")
     ax.set_title(f"{run.report.get('sorties', '?')} sorties")
-    ax.legend(loc="lower left")
-    fig.tight_layout()
-    return fig
+    return _finish(fig, ax, "simulated time (s)", "state of charge (%)", dict(loc="lower left"))
 
 
 def localizer_figure(run: RunRecord):
@@ -233,11 +224,7 @@ def localizer_figure(run: RunRecord):
         flying = (f["armed"] > 0.5) & (f["est_valid"] > 0.5)
         for k, a in enumerate("xyz"):
             ax.plot(f["time_s"][flying], err[flying, k], ".", ms=1, label=f"{a}_rho")
-    ax.set_xlabel("simulated time (s)")
-    ax.set_ylabel("position error (cm)")
-    ax.legend(loc="best", markerscale=8)
-    fig.tight_layout()
-    return fig
+    return _finish(fig, ax, "simulated time (s)", "position error (cm)", dict(loc="best", markerscale=8))
 
 
 FIGURES = [  # (file written beside the report or None, caption, function)
