@@ -167,12 +167,15 @@ class SimRunner:
                 return
             if now - last_send >= resend_s:
                 self.api.resend_last()
-                self.node.send_all(lambda mav: self.node.telemetry.build("HEARTBEAT", mav))
+                self._send_heartbeat()
                 last_send = now
             ready, _, _ = select.select(sockets, [], [], max(0.0, resend_s - (now - last_send)))
             if ready:
                 self._dispatch_link("gcs")
                 self._api_queue.extend(self.api.receive())
+
+    def _send_heartbeat(self) -> None:
+        self.node.send_all(lambda mav: self.node.telemetry.build("HEARTBEAT", mav))
 
     def wait_for_mission_computer(self) -> None:
         """Lockstep: simulated time starts once the mission computer is heard, so that the first
@@ -185,7 +188,7 @@ class SimRunner:
         while not self._mission_computer_heard and not self.stop:
             now = time.monotonic()
             if now - last_greeting >= GREETING_S:
-                self.node.send_all(lambda mav: self.node.telemetry.build("HEARTBEAT", mav))
+                self._send_heartbeat()
                 last_greeting = now
             ready, _, _ = select.select(sockets, [], [], GREETING_S)
             if ready:
@@ -227,8 +230,10 @@ class SimRunner:
 
     def _sync_viewer(self) -> None:
         """Show the latest state; a closed viewer window is left closed, the simulation goes on."""
+        if self.viewer is None:
+            return  # the usual case, every frame: nothing more to do
         now = time.monotonic()
-        if self.viewer is None or now - self._viewer_synced < VIEWER_SYNC_S:
+        if now - self._viewer_synced < VIEWER_SYNC_S:
             return
         self._viewer_synced = now
         if self.viewer.is_running():
