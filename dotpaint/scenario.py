@@ -134,7 +134,8 @@ def _check_value(path: Path, section: str, key: str, value, expected: type):
     return value
 
 
-def _builtin_path(name: str) -> Path:
+def builtin_path(name: str) -> Path:
+    """The file of a built-in scenario (flat, open, wall3-...)."""
     return Path(str(resources.files("dotpaint") / "data" / "scenarios" / f"{name}.toml"))
 
 
@@ -149,10 +150,10 @@ def _read(path: Path) -> dict:
 
 
 def load_scenario(spec: str) -> Scenario:
-    base = _read(_builtin_path("flat"))
+    base = _read(builtin_path("flat"))
     if spec == "flat":
         return _typed("flat", "flat.toml", base)
-    path = _builtin_path(spec) if spec in BUILTIN else Path(spec)
+    path = builtin_path(spec) if spec in BUILTIN else Path(spec)
     override = _read(path)
     merged = {section: dict(keys) for section, keys in base.items()}
     for section, keys in override.items():

@@ -12,8 +12,8 @@ def test_builtin_flat_documents_every_parameter():
 def test_every_key_of_the_file_is_a_typed_field():
     import tomllib
     from dataclasses import fields
-    from dotpaint.scenario import SECTIONS, _builtin_path
-    with open(_builtin_path("flat"), "rb") as f:
+    from dotpaint.scenario import SECTIONS, builtin_path
+    with open(builtin_path("flat"), "rb") as f:
         document = tomllib.load(f)
     assert set(document) == set(SECTIONS)
     for section, cls in SECTIONS.items():
