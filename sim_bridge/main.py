@@ -123,11 +123,10 @@ class SimRunner:
             self.node.tick()
             if not self.args.lockstep:
                 self.node.flush()  # interactive clients get telemetry at once
-            marks_before = len(self.vehicle.paint.marks)
-            mark = self.vehicle.step(CONTROL_DT_S)
-            for new in self.vehicle.paint.marks[marks_before:]:  # the truth at the first touch, for scoring
-                new.drone_rho = self._truth_rho(self.vehicle.true_pose_w()[0])
-            if mark is not None:
+            paint = self.vehicle.step(CONTROL_DT_S)
+            for mark in paint.opened:  # the truth at the first touch, for scoring
+                mark.drone_rho = self._truth_rho(self.vehicle.true_pose_w()[0])
+            for mark in paint.final:
                 self.session.put(bus.paint_mark_key(self.args.vehicle, mark.mark), bus.encode(self._mark_payload(mark)))
         if self.flight_log is not None and self.flight_log.due(self.vehicle.time_s()):
             position, r_w_flu = self.vehicle.true_pose_w()

@@ -4,14 +4,25 @@ A touch is a run of pad-wall contact; gaps shorter than ``merge_gap_s`` (a
 sponge skidding on the surface) belong to the same touch.  The mark is where
 the pad first touched, or (``at_centroid``, the rough world) the centre of the
 paint it left: the contact points of the whole touch weighted by the normal
-force, so a pad that slides or bounces smears its dot where it really went; a
-rebound onto its own blot (within a pad radius, within a second) is the same mark.
+force, so a pad that slides or bounces smears its dot where it really went.  A
+rebound whose blot overlaps the wet one (centres within two pad radii, within
+a second) is the same mark: one connected patch of paint is one dot.  In the
+rough world a touch often bounces once, 0.1-0.2 s after the first contact and
+2-4 cm from it (seen in every stray mark of the seed-1 scorecard at 1f048f8).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+
+
+@dataclass
+class PaintEvents:
+    """What one step did to the paint: marks begun (at their first touch) and marks made final."""
+
+    opened: list["Mark"] = field(default_factory=list)
+    final: list["Mark"] = field(default_factory=list)
 
 
 @dataclass
@@ -37,37 +48,44 @@ class PaintRecorder:
         self._weight = 0.0
 
     def observe(self, time_s: float, contact_pos_w: np.ndarray | None, surface: str = "",
-                normal_force_n: float = 1.0) -> Mark | None:
-        """Feed the current pad-wall contact (or None); returns a new mark (at its first touch), or with
-        ``at_centroid`` None: the mark comes from :meth:`finished` when the touch is over."""
+                normal_force_n: float = 1.0, events: PaintEvents | None = None) -> PaintEvents:
+        """Feed the current pad-wall contact (or None).  A new touch is an ``opened`` mark; without
+        ``at_centroid`` it is final at once, with it when the touch is over (:meth:`finished`) or
+        when a touch elsewhere begins."""
+        events = events if events is not None else PaintEvents()
         if contact_pos_w is None:
-            return None
+            return events
         touching = self._last_contact_s is not None and time_s - self._last_contact_s <= self.merge_gap_s
         if not touching and self.at_centroid:
             touching = self._rebounds(time_s, contact_pos_w)
         self._last_contact_s = time_s
         if not touching:
+            if self._open is not None and self.at_centroid:
+                events.final.append(self._open)
             self._open = Mark(len(self.marks), np.array(contact_pos_w, float), time_s, surface)
             self.marks.append(self._open)
             self._weighted_sum[:], self._weight = 0.0, 0.0
+            events.opened.append(self._open)
+            if not self.at_centroid:
+                events.final.append(self._open)
         if self.at_centroid:
             weight = max(normal_force_n, 1e-9)
             self._weighted_sum += weight * np.asarray(contact_pos_w, float)
             self._weight += weight
             self._open.pos_w = self._weighted_sum / self._weight
-            return None
-        return None if touching else self._open
+        return events
 
     def _rebounds(self, time_s: float, contact_pos_w: np.ndarray) -> bool:
-        """A sponge bouncing back onto its own wet blot (within a pad radius, soon after): the same mark."""
-        last = self.marks[-1] if self.marks else None
+        """A sponge bouncing back so that its blot overlaps the wet one, soon after: the same mark."""
+        last = self._open
         return (last is not None and time_s - self._last_contact_s <= self.rebound_window_s
-                and float(np.linalg.norm(np.asarray(contact_pos_w, float) - last.pos_w)) <= self.blot_radius_m)
+                and float(np.linalg.norm(np.asarray(contact_pos_w, float) - last.pos_w)) <= 2.0 * self.blot_radius_m)
 
-    def finished(self, time_s: float) -> Mark | None:
+    def finished(self, time_s: float, events: PaintEvents | None = None) -> PaintEvents:
         """With ``at_centroid``: the mark of a touch that ended (no contact, not even a rebound, for
-        ``rebound_window_s``), once."""
-        if self._open is None or not self.at_centroid or time_s - self._last_contact_s <= self.rebound_window_s:
-            return None
-        mark, self._open = self._open, None
-        return mark
+        ``rebound_window_s``) is made final, once."""
+        events = events if events is not None else PaintEvents()
+        if self._open is not None and self.at_centroid and time_s - self._last_contact_s > self.rebound_window_s:
+            events.final.append(self._open)
+            self._open = None
+        return events

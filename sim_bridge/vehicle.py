@@ -13,7 +13,7 @@ from dotpaint.wall import WallGeometry
 from sim_bridge import world
 from sim_bridge.battery import Battery, BatteryParams
 from sim_bridge.disturbances import Disturbances
-from sim_bridge.paint import Mark, PaintRecorder
+from sim_bridge.paint import PaintEvents, PaintRecorder
 from sim_bridge.sensors import ImuModel, ImuNoise
 
 ROTOR_DRAG_NS_PER_M = 0.12  # linear rotor drag, N per m/s
@@ -95,8 +95,8 @@ class SimVehicle:
         self._motors = [min(max(float(m), 0.0), 1.0) for m in thrust_fraction]
 
     # -- stepping ----------------------------------------------------------
-    def step(self, dt_s: float) -> Mark | None:
-        """Advance physics by ``dt_s``; sample the IMU; record paint.
+    def step(self, dt_s: float) -> PaintEvents:
+        """Advance physics by ``dt_s``; sample the IMU; record paint (the marks begun and made final).
 
         Runs at 250 Hz: the Python around the two physics steps is kept to a
         few numpy operations (the pose is built only when a ground-truth
@@ -109,20 +109,20 @@ class SimVehicle:
         else:
             self._disturb()
         nstep = max(1, int(round(dt_s / m.opt.timestep)))
-        mark = None
+        events = PaintEvents()
         imu_sum = None
         for _ in range(nstep):
             mujoco.mj_step(m, d)
             imu_sum = d.sensordata[self._imu_slice].copy() if imu_sum is None else imu_sum + d.sensordata[self._imu_slice]
             if d.ncon:  # without a contact there is no paint to record
-                mark = self.paint.observe(d.time, *self._pad_contact_w()) or mark
-        mark = self.paint.finished(d.time) or mark
+                self.paint.observe(d.time, *self._pad_contact_w(), events=events)
+        self.paint.finished(d.time, events)
         self._clock_changed()
         self.battery.drain(self._motors, dt_s)
         self._imu = self._measure_imu(imu_sum / nstep)
         if self.ground_truth_source:
             self._pose = self._true_pose()
-        return mark
+        return events
 
     def _disturb(self) -> None:
         """The rough world's forces for one control period: drag on the air-relative velocity, the wall's

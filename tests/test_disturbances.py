@@ -107,14 +107,19 @@ def test_disturbances_push_a_hovering_drone_and_the_ideal_world_does_not():
 
 def test_paint_at_centroid_is_the_force_weighted_touch():
     paint = PaintRecorder(at_centroid=True)
-    assert paint.observe(1.000, np.array([0.0, 0.0, 1.0]), "wall0", 1.0) is None
-    assert paint.observe(1.002, np.array([0.01, 0.0, 1.0]), "wall0", 3.0) is None
-    assert paint.finished(1.5) is None  # a rebound may still come
-    assert paint.observe(1.3, np.array([0.0275, 0.0, 1.0]), "wall0", 4.0) is None  # onto its own blot: the same mark
-    mark = paint.finished(2.31)
-    assert mark is not None and mark.pos_w == pytest.approx([0.0175, 0.0, 1.0]) and mark.time_s == 1.0
-    assert paint.finished(2.5) is None and len(paint.marks) == 1
-    assert paint.observe(3.0, np.array([0.03, 0.0, 1.0]), "wall0", 1.0) is None and len(paint.marks) == 2
+    assert paint.observe(1.000, np.array([0.0, 0.0, 1.0]), "wall0", 1.0).opened == [paint.marks[0]]
+    assert paint.observe(1.002, np.array([0.01, 0.0, 1.0]), "wall0", 3.0).opened == []
+    assert paint.finished(1.5).final == []  # a rebound may still come
+    # a bounce 3.75 cm from the wet blot's centre: the blots (2 cm radius) overlap, the same mark
+    assert not paint.observe(1.3, np.array([0.045, 0.0, 1.0]), "wall0", 4.0).opened
+    final = paint.finished(2.31).final
+    assert len(final) == 1 and final[0].pos_w == pytest.approx([0.02625, 0.0, 1.0]) and final[0].time_s == 1.0
+    assert paint.finished(2.5).final == [] and len(paint.marks) == 1
+    assert paint.observe(3.0, np.array([0.03, 0.0, 1.0]), "wall0", 1.0).opened and len(paint.marks) == 2
+    # a touch 5 cm away while that one is still open: the first is final (published), a new one begins
+    events = paint.observe(3.5, np.array([0.08, 0.0, 1.0]), "wall0", 1.0)
+    assert events.final == [paint.marks[1]] and events.opened == [paint.marks[2]]
     first = PaintRecorder()
-    assert first.observe(1.0, np.array([0.0, 0.0, 1.0])) is not None
-    assert first.observe(1.002, np.array([0.01, 0.0, 1.0])) is None and first.marks[0].pos_w[0] == 0.0
+    events = first.observe(1.0, np.array([0.0, 0.0, 1.0]))
+    assert events.opened == events.final == [first.marks[0]]
+    assert first.observe(1.002, np.array([0.01, 0.0, 1.0])).opened == [] and first.marks[0].pos_w[0] == 0.0

@@ -14,12 +14,14 @@ from conftest import FIXTURES, run_dotpaint
 
 THREE = str(FIXTURES / "three_dots.csv")
 SHORT = str(FIXTURES / "short_drawing.csv")
-SORTIES = ("--drawing", SHORT, "--estimator", "best", "--battery-capacity", "150", "--swap-time", "5", "--ideal")  # exact sorties
+SORTIES = ("--drawing", SHORT, "--estimator", "best", "--battery-capacity", "150", "--swap-time", "5")
 
 
 def fault_run(out, instance, *args):
+    """In the ideal world: how a fault is handled does not depend on the air, still air makes the sorties
+    exact and each mission about a third shorter (the rough world is flown by test_run_integration)."""
     proc = run_dotpaint("run", "--gamma", "10", "--instance", str(instance), "--out", str(out), "--quiet", "--no-plots",
-                        *args)
+                        "--ideal", *args)
     return proc, (json.loads((out / "report.json").read_text()) if (out / "report.json").exists() else None)
 
 

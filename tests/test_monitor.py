@@ -10,14 +10,14 @@ from conftest import FIXTURES
 INSTANCE = 16
 
 
-def _start_monitor(stdout) -> subprocess.Popen:
-    """The monitor, once the mission computer answers (it exits 2 until then)."""
-    deadline = time.monotonic() + 30
+def _start_monitor(stdout, run: subprocess.Popen) -> subprocess.Popen:
+    """The monitor, once the mission computer answers (it exits 2 until then): tried again for as
+    long as the mission runs, so a loaded machine's slow start is waited for, not a wall-clock window."""
     while True:
         proc = subprocess.Popen([sys.executable, "-m", "tools.cli", "monitor", "--instance", str(INSTANCE)],
                                 stdout=stdout, stderr=subprocess.PIPE)
         try:
-            if proc.wait(1.0) != 2 or time.monotonic() > deadline:
+            if proc.wait(1.0) != 2 or run.poll() is not None:
                 return proc
         except subprocess.TimeoutExpired:
             return proc  # connected and following
@@ -26,10 +26,10 @@ def _start_monitor(stdout) -> subprocess.Popen:
 
 def test_monitor_redraws_a_dashboard_until_the_mission_completes(tmp_path):
     run = subprocess.Popen([sys.executable, "-m", "tools.cli", "run", "--drawing", str(FIXTURES / "short_drawing.csv"),
-                            "--instance", str(INSTANCE), "--out", str(tmp_path / "run"), "--quiet", "--no-plots"],
+                            "--instance", str(INSTANCE), "--out", str(tmp_path / "run"), "--quiet", "--no-plots", "--ideal"],
                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     main, terminal = pty.openpty()  # the monitor's stdout is a terminal: the dashboard mode
-    monitor = _start_monitor(terminal)
+    monitor = _start_monitor(terminal, run)
     os.close(terminal)
     output = b""
     while True:
