@@ -7,7 +7,8 @@ from tools.scorecard import flat_bias_cm, render, unestimated_offset_cm
 
 def _result(row: str, case: str, rmse_cm: float, seed: int = 1) -> dict:
     return {"row": row, "case": case, "seed": seed, "exit": 0, "phase": "complete", "rmse_cm": rmse_cm,
-            "localizer_in_wall_plane_rmse_cm": 3.0, "provenance": {"commit": "abc"}}
+            "localizer_in_wall_plane_rmse_cm": 3.0, "provenance": {"commit": "abc"},
+            "estimate": {"delta_x_m": 0.01 * seed}}
 
 
 def test_every_cell_is_scored_and_every_miss_has_a_reason():
@@ -25,6 +26,8 @@ def test_every_cell_is_scored_and_every_miss_has_a_reason():
     misses = [line for line in md.splitlines() if "| ✗ |" in line]
     assert len(misses) == 12 and all(not line.endswith("|  |") for line in misses)
     assert f"{flat_bias_cm(10):.1f} cm" in md and f"{unestimated_offset_cm(15):.1f} cm" in md
+    # paper+gt at -10 deg: the mean delta_x of seeds 1 and 2 (1.5 cm) against the bias alone (-14.2)
+    assert f"Our δ̂_x is +1.5 cm (the bias alone: -{flat_bias_cm(10):.1f}): " in md
 
 
 def test_the_geometry_behind_the_reasons():

@@ -54,20 +54,32 @@ def unestimated_offset_cm(gamma_deg: float) -> float:
     return 100.0 * NOMINAL_DISTANCE_M * math.tan(math.radians(abs(gamma_deg)))
 
 
-def reason(table: int, row_key, case: str, paper: float, calibration_cm: float) -> str:
-    """Why a cell is not within x1.5, from what the earlier notes derived and this function computes."""
+def reason(table: int, row_key, case: str, paper: float, calibration_cm: float,
+           delta_x_cm: float | None = None) -> str:
+    """Why a cell is not within x1.5, from what the earlier notes derived and this function computes.
+    ``delta_x_cm``: the cell's mean estimated along-wall offset (in still air the printed equations'
+    bias itself, with the sign of gamma)."""
     if table == 1 and case == "paper+gt" and row_key != 0:
-        return (f"the paper's flat-wall equations as printed keep an along-wall bias of (d - L cos γ) tan γ = "
-                f"{flat_bias_cm(row_key):.1f} cm at this γ (an independent replica agrees): its {paper} cannot come "
-                "from eqs. 3-12 as printed")
+        bias = math.copysign(flat_bias_cm(row_key), row_key)
+        text = (f"the paper's flat-wall equations as printed keep an along-wall bias of (d - L cos γ) tan γ = "
+                f"{abs(bias):.1f} cm at this γ (an independent replica agrees): its {paper} cannot come from eqs. 3-12 "
+                "as printed")
+        if delta_x_cm is not None:
+            text += (f". Our δ̂_x is {delta_x_cm:+.1f} cm (the bias alone: {bias:+.1f}): eq. 3 takes the gust-driven "
+                     f"misses of the first contacts for a wall translation, {delta_x_cm - bias:+.1f} cm more")
+        return text
     if table == 1 and case == "none+gt" and row_key != 0:
         geometry = unestimated_offset_cm(row_key)
         return (f"an unestimated drawing at γ lands |δ_y| tan γ = {geometry:.1f} cm along the wall; with the "
                 f"vehicle's own {calibration_cm:.1f} cm: {math.hypot(geometry, calibration_cm):.1f} cm. The paper's "
                 f"{paper} is below that geometry")
     if case == "paper+vo":
-        return ("the tracker model was calibrated on Table 1's PTAM column in the ideal world and not re-fitted "
-                "on both tables with the disturbances on (issue 12, item 2, open)")
+        own_gt = PAPER_TABLE_1[row_key][1] if table == 1 else PAPER_TABLE_2[row_key][1]
+        if paper < own_gt:
+            return (f"the paper's PTAM cell ({paper}) is below its own est.+GT cell ({own_gt}): a tracker that adds "
+                    "error to ground truth cannot reach it")
+        return ("the tracker model has one drift for the nine PTAM cells of both tables (fitted by "
+                "tools.calibrate_tracker, results/tracker_calibration.md): not this cell's")
     return "not explained"
 
 
@@ -90,6 +102,10 @@ def render(results: dict[int, list[dict]]) -> str:
     def values(table: int, label: str, case: str, key: str = "rmse_cm") -> list[float]:
         return [r[key] for r in runs(table, label, case, key)]
 
+    def delta_x(table: int, label: str, case: str) -> float | None:
+        estimates = [r["estimate"]["delta_x_m"] for r in runs(table, label, case) if r.get("estimate")]
+        return 100.0 * statistics.mean(estimates) if estimates else None
+
     def dagger(table: int, label: str, case: str) -> str:
         return " †" if any(r["exit"] != 0 for r in runs(table, label, case)) else ""
 
@@ -110,7 +126,7 @@ def render(results: dict[int, list[dict]]) -> str:
             hits += ok
             lines.append(f"| {table} | {label} | {case} | {paper} | {text}{dagger(table, label, case)} | {ratio:.2f} | "
                          f"{'✓' if ok else '✗'} | "
-                         f"{'' if ok else reason(table, key, case, paper, calibration_cm)} |")
+                         f"{'' if ok else reason(table, key, case, paper, calibration_cm, delta_x(table, label, case))} |")
         best_gt, best_vo = _stats(values(table, label, "best+gt")), _stats(values(table, label, "best+vo"))
         floor = _stats(values(table, label, "best+vo", "localizer_in_wall_plane_rmse_cm"))[1]
         paper_vo = _stats(values(table, label, "paper+vo"))
