@@ -24,6 +24,7 @@ import time
 
 import numpy as np
 import zenoh
+from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.link import TlogWriter
 from autopilot.node import AutopilotNode
@@ -89,6 +90,7 @@ class SimRunner:
         self.session = session
         self.stop = False
         self._ack_ms = -1
+        self._frame_heartbeat: mavlink.MAVLink_message | None = None  # the last frame's, for its resends
         self._mission_computer_heard = False
         self._api_queue: collections.deque = collections.deque()
         self.free_running = False  # lockstep suspended: the mission computer stopped answering
@@ -168,15 +170,16 @@ class SimRunner:
                 return
             if now - last_send >= resend_s:
                 self.api.resend_last()
-                self._send_heartbeat()
+                self._send_heartbeat(self._frame_heartbeat if engaged else None)  # idle: say what changes
                 last_send = now
             ready, _, _ = select.select(sockets, [], [], max(0.0, resend_s - (now - last_send)))
             if ready:
                 self._dispatch_link("gcs")
                 self._api_queue.extend(self.api.receive())
 
-    def _send_heartbeat(self) -> None:
-        self.node.send_all(lambda mav: self.node.telemetry.build("HEARTBEAT", mav))
+    def _send_heartbeat(self, heartbeat: mavlink.MAVLink_message | None = None) -> None:
+        """``heartbeat``: this one (packed afresh for each link), else one of the vehicle's state now."""
+        self.node.send_all(lambda mav: heartbeat or self.node.telemetry.build("HEARTBEAT", mav))
 
     def wait_for_mission_computer(self) -> None:
         """Lockstep: simulated time starts once the mission computer is heard, so that the first
@@ -197,9 +200,15 @@ class SimRunner:
                 self._apply_api()
 
     def _mark_frame(self) -> None:
-        """Close the frame: its telemetry and the SYSTEM_TIME mark, in one datagram per link."""
+        """Close the frame: its telemetry and the SYSTEM_TIME mark, in one datagram per link.
+
+        The frame's heartbeat is kept for the frame's resends (a restarted mission computer finds the
+        vehicle by it): built then, a resend told the mission computer of commands applied while the
+        frame waited for its answer, at times that depend on the machine's load (seen: a TAKEOFF mode
+        shown in one run and not in the other, the mission took over 2.6 s later, the run diverged)."""
         self.api.queue(self.api.mav.system_time_encode(0, self.vehicle.time_us() // 1000))
         self.node.flush()
+        self._frame_heartbeat = self.node.telemetry.build("HEARTBEAT", self.api.mav)
 
     def run(self) -> None:
         if self.args.lockstep:

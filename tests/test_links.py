@@ -172,3 +172,60 @@ def test_lockstep_time_starts_when_the_mission_computer_is_heard(processes):
                     "--vehicle", f"v{instance}", "--lockstep")
     first = conn.recv_match(type="ATTITUDE", blocking=True, timeout=10)
     assert first is not None and first.time_boot_ms == 0
+
+
+def test_a_frame_sent_again_says_what_it_said_the_first_time(processes):
+    """Lockstep determinism: while a frame waits for its answer it is sent again every 10 ms (wall clock),
+    with a heartbeat for a mission computer that restarted.  A command applied during that wait must not
+    show in those resends (their number depends on the machine's load): only in the next frame."""
+    instance = 19
+    ports = LinkPorts.for_instance(instance)
+    _, szp = bus.zenoh_ports(instance)
+    processes.start("sim", "sim_bridge", "--instance", str(instance), "--zenoh-port", str(szp),
+                    "--state-dir", str(processes.log_dir / "state"), "--lockstep")
+    mc = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports.api_remote}", source_system=1, source_component=191)
+
+    def answer(frame_ms: int) -> None:
+        mc.mav.set_position_target_local_ned_send(frame_ms, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, 0x0DF8,
+                                                  0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+
+    def next_frame() -> tuple[int, list]:
+        """Messages up to the next frame mark (a frame not seen before), and that mark's time."""
+        seen = []
+        while True:
+            msg = mc.recv_match(blocking=True, timeout=10)
+            assert msg is not None, "the simulator stopped sending"
+            seen.append(msg)
+            if msg.get_type() == "SYSTEM_TIME" and msg.time_boot_ms > answered[-1]:
+                return msg.time_boot_ms, seen
+
+    answered = [-1]
+    while mc.recv_match(type="HEARTBEAT", blocking=True, timeout=0.2) is None:
+        mc.mav.heartbeat_send(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    mc.mav.heartbeat_send(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    for _ in range(10):  # engaged: the lockstep runs on our answers
+        frame_ms, _ = next_frame()
+        answer(frame_ms)
+        answered.append(frame_ms)
+    frame_ms, _ = next_frame()
+    mc.mav.command_long_send(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 21196, 0, 0, 0, 0, 0)  # force
+    deadline, waiting = time.monotonic() + 0.3, []  # the answer withheld: the frame after it is sent again
+    while time.monotonic() < deadline:
+        msg = mc.recv_match(blocking=True, timeout=0.05)
+        if msg is not None:
+            waiting.append(msg)
+    acks = [m for m in waiting if m.get_type() == "COMMAND_ACK"]
+    assert acks and acks[0].result == mavlink.MAV_RESULT_ACCEPTED  # applied while we wait
+    resent = [m for m in waiting if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1]
+    assert len(resent) >= 5  # ~30 resends in 0.3 s
+    assert all(not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED for m in resent)  # the frame's state: disarmed
+    answer(frame_ms)
+    answered.append(frame_ms)
+    armed_seen = False
+    for _ in range(60):  # the next frames (their 1 Hz heartbeat among them) say armed
+        frame_ms, seen = next_frame()
+        answer(frame_ms)
+        answered.append(frame_ms)
+        beats = [m for m in seen if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1]
+        armed_seen |= any(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED for m in beats)
+    assert armed_seen
