@@ -34,12 +34,14 @@ WITHIN = 1.5  # the scorecard's test: ours within a factor of the paper's
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m tools.calibrate_tracker", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--drifts", type=float, nargs="+", default=[0.0025, 0.0012, 0.0006],
+    p.add_argument("--drifts", type=float, nargs="+", default=[0.0025, 0.0008],
                    help="drift_m_per_sqrt_s values tried")
     p.add_argument("--seeds", type=int, nargs="+", default=[1])
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     p.add_argument("--out", default="runs/tracker_calibration")
     p.add_argument("--result", default="results/tracker_calibration.md")
+    p.add_argument("--render-only", action="store_true",
+                   help="fit and write from the runs in --out as they are (their commit is named), running none")
     return p.parse_args(argv)
 
 
@@ -63,11 +65,16 @@ def scenario_files(out: Path, drift: float) -> dict[str, tuple[str, float]]:
     return files
 
 
+def cost(fits: dict[str, tuple[float, float]], papers: dict[str, float], drift: np.ndarray | float):
+    """sum over the cells of ln(predicted / paper)^2 at ``drift``."""
+    return sum(np.log(np.sqrt(np.maximum(a + b * np.square(drift), 1e-6)) / papers[c]) ** 2
+               for c, (a, b) in fits.items())
+
+
 def best_drift(fits: dict[str, tuple[float, float]], papers: dict[str, float], top: float) -> float:
-    """The drift in [0, top] that minimises sum ln(predicted / paper)^2 (a fine grid: one unknown)."""
+    """The drift in [0, top] that minimises :func:`cost` (a fine grid: one unknown)."""
     grid = np.linspace(0.0, top, 2001)
-    cost = sum(np.log(np.sqrt(np.maximum(a + b * grid ** 2, 1e-6)) / papers[c]) ** 2 for c, (a, b) in fits.items())
-    return float(grid[int(np.argmin(cost))])
+    return float(grid[int(np.argmin(cost(fits, papers, grid)))])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -75,8 +82,9 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     files = {stem: v for d in args.drifts for stem, v in scenario_files(out, d).items()}
-    code = campaign.main(["--scenarios", *(str(out / f"{stem}.toml") for stem in files), "--cases", "paper+vo",
-                          "--seeds", *map(str, args.seeds), "--jobs", str(args.jobs), "--out", str(out), "--no-plots"])
+    code = 0 if args.render_only else campaign.main(
+        ["--scenarios", *(str(out / f"{stem}.toml") for stem in files), "--cases", "paper+vo",
+         "--seeds", *map(str, args.seeds), "--jobs", str(args.jobs), "--out", str(out), "--no-plots"])
     results = [r for r in json.loads((out / "results.json").read_text()) if r["row"] in files]
     good = [r for r in results if r.get("phase") == "complete" and r.get("rmse_cm") is not None]
     table = cells()
@@ -106,8 +114,10 @@ def main(argv: list[str] | None = None) -> int:
         within += 1 / WITHIN <= ratio <= WITHIN
         lines.append(f"| {label} | {paper:.2f} | " + " | ".join(measured)
                      + f" | {a:.2f}, {b:.3g} | {predicted:.2f} | {ratio:.2f} |")
-    lines += ["", f"**s* = {drift_star:.5f} m/√s**: {within} of {len(table)} cells within ×{WITHIN} by the fit. "
-              f"In use (flat.toml): {in_use:g} m/√s.", "",
+    bound = " (the lower bound of the range: no drift fits the cells better than any)" if drift_star == 0.0 else ""
+    costs = ", ".join(f"{cost(fits, papers, d):.2f} at {d:g}" for d in [0.0, *args.drifts])
+    lines += ["", f"**s* = {drift_star:.5f} m/√s**{bound}: {within} of {len(table)} cells within ×{WITHIN} by the fit. "
+              f"In use (flat.toml): {in_use:g} m/√s. Σ ln² by the fit: {costs}.", "",
               f"Runs not complete (left out of the fit): {len(results) - len(good)} of {len(results)}."]
     Path(args.result).parent.mkdir(parents=True, exist_ok=True)
     Path(args.result).write_text("\n".join(lines) + "\n")
