@@ -31,6 +31,15 @@ def start_vehicle(processes, instance: int, lockstep: bool = False, speed: float
     return ports, mzp
 
 
+def start_lockstep_sim(processes, instance: int) -> tuple[LinkPorts, int]:
+    """The simulator alone, in lockstep: the test plays (or starts) its mission computer."""
+    ports = LinkPorts.for_instance(instance)
+    mzp, szp = bus.zenoh_ports(instance)
+    processes.start("sim", "sim_bridge", "--instance", str(instance), "--zenoh-port", str(szp),
+                    "--state-dir", str(processes.log_dir / "state"), "--lockstep")
+    return ports, mzp
+
+
 def wait_ack(conn, command, timeout=3.0):
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -158,10 +167,7 @@ def test_lockstep_time_starts_when_the_mission_computer_is_heard(processes):
     """Which process starts first must not shift a run: the simulator's clock waits for the mission
     computer, and the first frame it then receives is frame 0 (with its HEARTBEAT and BATTERY_STATUS)."""
     instance = 14
-    ports = LinkPorts.for_instance(instance)
-    mzp, szp = bus.zenoh_ports(instance)
-    processes.start("sim", "sim_bridge", "--instance", str(instance), "--zenoh-port", str(szp),
-                    "--state-dir", str(processes.log_dir / "state"), "--lockstep")
+    ports, mzp = start_lockstep_sim(processes, instance)
     conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports.gcs_remote}", source_system=255, source_component=190)
     assert conn.recv_match(type="HEARTBEAT", blocking=True, timeout=10) is not None
     deadline = time.monotonic() + 1.5  # no mission computer yet: no frame, only heartbeats
@@ -178,11 +184,7 @@ def test_a_frame_sent_again_says_what_it_said_the_first_time(processes):
     """Lockstep determinism: while a frame waits for its answer it is sent again every 10 ms (wall clock),
     with a heartbeat for a mission computer that restarted.  A command applied during that wait must not
     show in those resends (their number depends on the machine's load): only in the next frame."""
-    instance = 19
-    ports = LinkPorts.for_instance(instance)
-    _, szp = bus.zenoh_ports(instance)
-    processes.start("sim", "sim_bridge", "--instance", str(instance), "--zenoh-port", str(szp),
-                    "--state-dir", str(processes.log_dir / "state"), "--lockstep")
+    ports, _ = start_lockstep_sim(processes, 19)
     mc = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports.api_remote}", source_system=1, source_component=191)
 
     def answer(frame_ms: int) -> None:

@@ -52,6 +52,13 @@ def fit(sigmas: list[float], rmse_cm: list[float]) -> tuple[float, float]:
     return float(a), float(b)
 
 
+def write_result(path: Path, lines: list[str]) -> None:
+    """A calibration's page: written (its folder made) and shown."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     out = Path(args.out)
@@ -80,9 +87,7 @@ def main(argv: list[str] | None = None) -> int:
               "Runs that did not paint every dot exactly once: " + (", ".join(
                   f"σ_w {files[r['row']]:.3f} seed {r['seed']} ({r.get('dots_painted')}/{r.get('dots_planned')} "
                   f"dots, {r.get('stray_marks')} stray)" for r in not_once) or "none") + "."]
-    Path(args.result).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.result).write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    write_result(Path(args.result), lines)
     return code
 
 

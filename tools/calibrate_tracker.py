@@ -25,7 +25,7 @@ import numpy as np
 
 from dotpaint.scenario import builtin_path, load_scenario
 from tools import campaign
-from tools.calibrate import fit
+from tools.calibrate import fit, write_result
 from tools.campaign import PAPER_TABLE_1, PAPER_TABLE_2, WALL3_ANGLES
 
 WITHIN = 1.5  # the scorecard's test: ours within a factor of the paper's
@@ -119,9 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     lines += ["", f"**s* = {drift_star:.5f} m/√s**{bound}: {within} of {len(table)} cells within ×{WITHIN} by the fit. "
               f"In use (flat.toml): {in_use:g} m/√s. Σ ln² by the fit: {costs}.", "",
               f"Runs not complete (left out of the fit): {len(results) - len(good)} of {len(results)}."]
-    Path(args.result).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.result).write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    write_result(Path(args.result), lines)
     return code
 
 
