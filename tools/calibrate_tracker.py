@@ -27,8 +27,7 @@ from dotpaint.scenario import builtin_path, load_scenario
 from tools import campaign
 from tools.calibrate import fit, write_result
 from tools.campaign import PAPER_TABLE_1, PAPER_TABLE_2, WALL3_ANGLES
-
-WITHIN = 1.5  # the scorecard's test: ours within a factor of the paper's
+from tools.scorecard import WITHIN, within
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -102,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
              "| cell | paper (cm) | " + " | ".join(f"s = {d:g}" for d in args.drifts)
              + " | fit a (cm²), b (cm² per (m/√s)²) | at s* (cm) | ratio at s* |",
              "|---|---|" + "---|" * len(args.drifts) + "---|---|---|"]
-    within = 0
+    hits = 0
     for name, (label, _, paper) in table.items():
         measured = []
         for d in args.drifts:
@@ -111,12 +110,12 @@ def main(argv: list[str] | None = None) -> int:
         a, b = fits[name]
         predicted = math.sqrt(max(a + b * drift_star ** 2, 0.0))
         ratio = predicted / paper
-        within += 1 / WITHIN <= ratio <= WITHIN
+        hits += within(ratio)
         lines.append(f"| {label} | {paper:.2f} | " + " | ".join(measured)
                      + f" | {a:.2f}, {b:.3g} | {predicted:.2f} | {ratio:.2f} |")
     bound = " (the lower bound of the range: no drift fits the cells better than any)" if drift_star == 0.0 else ""
     costs = ", ".join(f"{cost(fits, papers, d):.2f} at {d:g}" for d in [0.0, *args.drifts])
-    lines += ["", f"**s* = {drift_star:.5f} m/√s**{bound}: {within} of {len(table)} cells within ×{WITHIN} by the fit. "
+    lines += ["", f"**s* = {drift_star:.5f} m/√s**{bound}: {hits} of {len(table)} cells within ×{WITHIN} by the fit. "
               f"In use (flat.toml): {in_use:g} m/√s. Σ ln² by the fit: {costs}.", "",
               f"Runs not complete (left out of the fit): {len(results) - len(good)} of {len(results)}."]
     write_result(Path(args.result), lines)

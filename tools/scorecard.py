@@ -41,6 +41,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
+def within(ratio: float) -> bool:
+    """The scorecard's test: ours within a factor WITHIN of the paper's, either way."""
+    return 1 / WITHIN <= ratio <= WITHIN
+
+
 def flat_bias_cm(gamma_deg: float) -> float:
     """The along-wall bias the paper's flat-wall equations keep at gamma (paper-notes, checked with an
     independent kinematic replica): (d - L cos gamma) tan gamma."""
@@ -122,7 +127,7 @@ def render(results: dict[int, list[dict]]) -> str:
                 lines.append(f"| {table} | {label} | {case} | {paper} | n/a | | ✗ | no finished run |")
                 continue
             ratio = mean / paper
-            ok = 1 / WITHIN <= ratio <= WITHIN
+            ok = within(ratio)
             hits += ok
             lines.append(f"| {table} | {label} | {case} | {paper} | {text}{dagger(table, label, case)} | {ratio:.2f} | "
                          f"{'✓' if ok else '✗'} | "
