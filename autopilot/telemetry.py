@@ -28,10 +28,9 @@ def heartbeat(mav: mavlink.MAVLink, cmd: Commander) -> mavlink.MAVLink_message:
 
 
 def highres_imu(mav: mavlink.MAVLink, imu: ImuSample) -> mavlink.MAVLink_message:
-    a, g = imu.accel_frd_mps2, imu.gyro_frd_radps
-    return mav.highres_imu_encode(imu.time_us, float(a[0]), float(a[1]), float(a[2]), float(g[0]), float(g[1]),
-                                  float(g[2]), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, imu.temperature_degc,
-                                  FIELDS_UPDATED_ACCEL_GYRO, 0)
+    (ax, ay, az), (gx, gy, gz) = imu.accel_frd_mps2.tolist(), imu.gyro_frd_radps.tolist()  # 250 Hz: one call each
+    return mav.highres_imu_encode(imu.time_us, ax, ay, az, gx, gy, gz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                  imu.temperature_degc, FIELDS_UPDATED_ACCEL_GYRO, 0)
 
 
 def attitude(mav: mavlink.MAVLink, pose: PoseSample, imu: ImuSample) -> mavlink.MAVLink_message:

@@ -21,10 +21,12 @@ from __future__ import annotations
 import errno
 import functools
 import hashlib
+import operator
 import socket
 import struct
 import time
 import types
+from collections.abc import Callable
 from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -182,34 +184,40 @@ _SIGN_STAMP = struct.Struct("<BQ")
 
 
 @functools.cache
-def _pack_plan(msgtype: type) -> tuple[tuple[str, int], ...]:
-    """The payload's fields in wire order: (attribute, array length; 0 for a scalar or a string,
-    whose raw bytes pymavlink keeps in ``_NAME_raw``)."""
+def _payload_values(msgtype: type) -> Callable[[mavlink.MAVLink_message], tuple]:
+    """The payload's field values in wire order, as one call (packing runs hundreds of times a
+    simulated second): strings as the raw bytes pymavlink keeps in ``_NAME_raw``, arrays spread."""
     types = dict(zip(msgtype.fieldnames, msgtype.fieldtypes))
-    return tuple((f"_{name}_raw", 0) if types[name] == "char" else (name, n)
+    plan = tuple((f"_{name}_raw", 0) if types[name] == "char" else (name, n)
                  for name, n in zip(msgtype.ordered_fieldnames, msgtype.array_lengths))
+    if all(n == 0 for _, n in plan):
+        getter = operator.attrgetter(*(name for name, _ in plan))
+        return getter if len(plan) > 1 else lambda msg: (getter(msg),)
+
+    def values(msg: mavlink.MAVLink_message) -> tuple:
+        out = []
+        for name, n in plan:
+            value = getattr(msg, name)
+            if n:
+                out.extend(value[:n])
+            else:
+                out.append(value)
+        return tuple(out)
+    return values
 
 
 def pack_message(mav: mavlink.MAVLink, msg: mavlink.MAVLink_message) -> bytes:
     """``msg`` as MAVLink 2 bytes from ``mav`` (its ids, sequence and signing), as ``mav.send`` packs it."""
     msgtype = type(msg)
-    values = []
-    for name, n in _pack_plan(msgtype):
-        value = getattr(msg, name)
-        if n:
-            values.extend(value[:n])
-        else:
-            values.append(value)
-    payload = msgtype.unpacker.pack(*values)
+    full = msgtype.unpacker.pack(*_payload_values(msgtype)(msg))
+    payload = full.rstrip(b"\x00") or full[:1]  # MAVLink 2 trims trailing zeros (keeps one byte)
     length = len(payload)
-    while length > 1 and payload[length - 1] == 0:  # MAVLink 2 trims trailing zeros
-        length -= 1
     signing = mav.signing
     signed = signing.sign_outgoing
     msg_id = msgtype.id
     frame = bytearray(_HEADER.pack(_MAGIC, length, _SIGNED if signed else 0, 0, mav.seq, mav.srcSystem,
                                    mav.srcComponent, msg_id & 0xFFFF, msg_id >> 16))
-    frame += payload[:length]
+    frame += payload
     frame += _CRC.pack(mavlink.x25crc(frame[1:] + bytes((msgtype.crc_extra,))).crc)
     if signed:
         frame += _SIGN_STAMP.pack(signing.link_id, signing.timestamp)[:7]

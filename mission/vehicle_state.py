@@ -28,8 +28,17 @@ class VehicleState:
     psi_rad: float = 0.0  # yaw in R_rho
     battery_fraction: float = 1.0
     battery_seen: bool = False  # a BATTERY_STATUS arrived (until then the fraction is a guess)
-    r_ned_from_frd: np.ndarray = field(default_factory=lambda: np.eye(3))  # the autopilot's attitude
     use_local_position: bool = True  # False: the mission's own localiser sets position and velocity
+    attitude_q_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)  # the autopilot's, body FRD to NED
+    _r_ned_from_frd: np.ndarray | None = field(default=None, repr=False)  # made from it when first asked
+
+    @property
+    def r_ned_from_frd(self) -> np.ndarray:
+        """The autopilot's attitude as a matrix, made when asked: the quaternions come at 50 Hz and
+        most of a mission (transits, gt) never reads them."""
+        if self._r_ned_from_frd is None:
+            self._r_ned_from_frd = frames.quat_wxyz_to_rotmat(self.attitude_q_wxyz)
+        return self._r_ned_from_frd
 
     @property
     def heartbeat_seen(self) -> bool:
@@ -53,7 +62,7 @@ class VehicleState:
         elif kind == "ATTITUDE":
             self.psi_rad = frames.ned_yaw_to_psi(msg.yaw)
         elif kind == "ATTITUDE_QUATERNION":
-            self.r_ned_from_frd = frames.quat_wxyz_to_rotmat([msg.q1, msg.q2, msg.q3, msg.q4])
+            self.attitude_q_wxyz, self._r_ned_from_frd = (msg.q1, msg.q2, msg.q3, msg.q4), None
         elif kind == "EXTENDED_SYS_STATE":
             self.landed_state = msg.landed_state
         elif kind == "BATTERY_STATUS" and msg.battery_remaining >= 0:

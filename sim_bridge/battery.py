@@ -39,8 +39,10 @@ class Battery:
     def drain(self, motor_fractions: Sequence[float], dt_s: float) -> None:
         p = self.params
         # Rotor power grows with thrust^1.5 (momentum theory); thrust ~ command.
-        hover = p.hover_fraction
-        power_w = p.hover_power_w / 4.0 * sum((min(max(m, 0.0), 1.0) / hover) ** 1.5 for m in motor_fractions)
+        hover, load = p.hover_fraction, 0.0
+        for m in motor_fractions:  # a loop, not a generator: this runs at 250 Hz
+            load += (min(max(m, 0.0), 1.0) / hover) ** 1.5
+        power_w = p.hover_power_w / 4.0 * load
         self.current_a = power_w / max(self.open_circuit_v(), 1.0)
         self.consumed_mah += self.current_a * dt_s / 3.6
 

@@ -92,32 +92,70 @@ def _discretised(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray,
 
 
 class DrydenTurbulence:
+    NOISE_WIDTH = 5  # white-noise inputs per step: one for u, two each for v and w
+
     """Gust velocity in R_w: u along x_w (along the wall), v along y_w, w up.
 
     Exact discrete-time Dryden filters at the step it is advanced with, so the
-    variance and spectrum do not depend on that step.
+    variance and spectrum do not depend on that step.  It advances every control
+    period: the filters (one first-order, two second-order blocks) run in plain
+    floats, in the order the matrix products would add them, on the caller's noise.
     """
 
     def __init__(self, scales: DrydenScales, speed_mps: float, dt_s: float, rng: np.random.Generator):
         self.scales = scales
-        self._rng = rng
         blocks = [_shaping_filter(length, speed_mps, longitudinal)
                   for length, longitudinal in ((scales.length_u_m, True), (scales.length_v_m, False),
                                                (scales.length_w_m, False))]
         discrete = [_discretised(a, b, dt_s) for a, b, _ in blocks]
-        self._f = linalg.block_diag(*(f for f, _ in discrete))
-        self._g = linalg.block_diag(*(g for _, g in discrete))
+        f = linalg.block_diag(*(f for f, _ in discrete))
+        g = linalg.block_diag(*(g for _, g in discrete))
         sigmas = (scales.sigma_u_mps, scales.sigma_v_mps, scales.sigma_w_mps)
-        self._c = linalg.block_diag(*(s * c for s, (_, _, c) in zip(sigmas, blocks)))
+        c = linalg.block_diag(*(s * c for s, (_, _, c) in zip(sigmas, blocks)))
         # start in the stationary distribution: no settling transient at take-off
-        p = linalg.solve_discrete_lyapunov(self._f, self._g @ self._g.T)
-        self._x = np.linalg.cholesky(p + 1e-15 * np.eye(len(p))) @ rng.normal(size=len(p))
-        self.wind_w_mps = self._c @ self._x
+        p = linalg.solve_discrete_lyapunov(f, g @ g.T)
+        x = np.linalg.cholesky(p + 1e-15 * np.eye(len(p))) @ rng.normal(size=len(p))
+        self._x = x.tolist()
+        self._f, self._g, self._c = float(f[0, 0]), float(g[0, 0]), float(c[0, 0])  # u: first order
+        self._f2 = (f[1:3, 1:3].tolist(), f[3:5, 3:5].tolist())  # v, w: second order
+        self._g2 = (g[1:3, 1:3].tolist(), g[3:5, 3:5].tolist())
+        self._c2 = (c[1, 1:3].tolist(), c[2, 3:5].tolist())
+        self.wind_w_mps = self._output()
 
-    def step(self) -> np.ndarray:
-        self._x = self._f @ self._x + self._g @ self._rng.normal(size=len(self._x))
-        self.wind_w_mps = self._c @ self._x
+    def _output(self) -> tuple[float, float, float]:
+        x = self._x
+        (cv0, cv1), (cw0, cw1) = self._c2
+        return self._c * x[0], cv0 * x[1] + cv1 * x[2], cw0 * x[3] + cw1 * x[4]
+
+    def step(self, n: list[float]) -> tuple[float, float, float]:
+        """Advance one period driven by ``n``: NOISE_WIDTH standard normal numbers."""
+        x = self._x
+        x0 = self._f * x[0] + self._g * n[0]
+        out = [x0]
+        for k, ((f00, f01), (f10, f11)), ((g00, g01), (g10, g11)) in zip((1, 3), self._f2, self._g2):
+            a, b, na, nb = x[k], x[k + 1], n[k], n[k + 1]
+            out += [(f00 * a + f01 * b) + (g00 * na + g01 * nb), (f10 * a + f11 * b) + (g10 * na + g11 * nb)]
+        self._x = out
+        self.wind_w_mps = self._output()
         return self.wind_w_mps
+
+
+class NormalBlocks:
+    """Standard normal draws of ``width`` numbers per call, drawn ``rows`` calls ahead: a block's rows
+    are the very numbers one draw per call would give (a generator fills an array in order), and one
+    numpy call per control period costs as much as the model it feeds."""
+
+    def __init__(self, rng: np.random.Generator, width: int, rows: int = 1024):
+        self._rng, self._width, self._rows = rng, width, rows
+        self._block: list[list[float]] = []
+        self._next = 0
+
+    def next(self) -> list[float]:
+        if self._next == len(self._block):
+            self._block, self._next = self._rng.normal(size=(self._rows, self._width)).tolist(), 0
+        row = self._block[self._next]
+        self._next += 1
+        return row
 
 
 def ground_effect_factor(rotor_height_m: float, radius_m: float = ROTOR_RADIUS_M) -> float:
@@ -173,20 +211,23 @@ class Disturbances:
                                             section.turbulence_convection_mps, dt_s, rng)
                            if section.turbulence_sigma_w_mps > 0 else None)
         self.motors = MotorImperfection.drawn(section.motor_thrust_scatter, section.motor_thrust_noise, rng)
-        self._rng = rng
+        width = (DrydenTurbulence.NOISE_WIDTH if self.turbulence is not None else 0) + len(self.motors.coefficients)
+        self._noise = NormalBlocks(rng, width)  # one row a period: the gusts' noise, then the motors' ripple
+        self._ripple = [0.0] * len(self.motors.coefficients)
         self._wall = WallDistance(wall) if wall is not None and section.wall_effect_coefficient > 0 else None
         self._arm_m = arm_length_m
 
-    def wind_w_mps(self) -> tuple[float, float, float]:
-        if self.turbulence is None:
-            return 0.0, 0.0, 0.0
-        w = self.turbulence.step()
-        return float(w[0]), float(w[1]), float(w[2])
+    def advance(self) -> tuple[float, float, float]:
+        """Start a control period: draw its noise, move the gusts on; the wind of the period in R_w."""
+        row = self._noise.next()
+        self._ripple = row[-len(self._ripple):]
+        return (0.0, 0.0, 0.0) if self.turbulence is None else self.turbulence.step(row)
 
     def thrust_factors(self, rotor_height_m: float) -> list[float]:
+        """Each motor's thrust factor in this period: its coefficient, the ground effect, the period's ripple."""
         ground = ground_effect_factor(rotor_height_m) if self.section.ground_effect else 1.0
-        ripple = self._rng.normal(size=4) * self.motors.noise
-        return [k * ground * (1.0 + float(r)) for k, r in zip(self.motors.coefficients, ripple)]
+        noise = self.motors.noise
+        return [k * ground * (1.0 + r * noise) for k, r in zip(self.motors.coefficients, self._ripple)]
 
     def wall_force_w_n(self, x_m: float, y_m: float, thrust_n: float) -> tuple[float, float]:
         """Suction toward the wall in R_w (x, y): half the thrust on the rotor pair nearer the wall (the drone faces

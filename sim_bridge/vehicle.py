@@ -58,6 +58,7 @@ class SimVehicle:
         self.gamma_rad = placement.gamma_rad
         self._ned_from_w = frames.ned_from_wall(self.gamma_rad)
         self._motors = [0.0] * 4
+        self._timestep_s = float(self.model.opt.timestep)
         self._contact_force = np.zeros(6)
         self._clock_changed()
         self._imu = self._measure_imu(self.data.sensordata[self._imu_slice])
@@ -108,7 +109,7 @@ class SimVehicle:
             self._xfrc_force[:] = d.qvel[0:3] * -ROTOR_DRAG_NS_PER_M
         else:
             self._disturb()
-        nstep = max(1, int(round(dt_s / m.opt.timestep)))
+        nstep = max(1, int(round(dt_s / self._timestep_s)))
         events = PaintEvents()
         imu_sum = None
         for _ in range(nstep):
@@ -128,7 +129,7 @@ class SimVehicle:
         """The rough world's forces for one control period: drag on the air-relative velocity, the wall's
         suction, and each motor's thrust factor (scatter, ripple, ground effect) on its actuator's gain."""
         d, dist = self.data, self.disturbances
-        wx, wy, wz = dist.wind_w_mps()
+        wx, wy, wz = dist.advance()
         vx, vy, vz = d.qvel[0:3].tolist()
         x, y, z = d.xpos[self._body].tolist()
         fx, fy = dist.wall_force_w_n(x, y, float(d.actuator_force.sum()))
@@ -151,9 +152,9 @@ class SimVehicle:
         return None, "", 0.0
 
     def _measure_imu(self, accel_gyro_flu: np.ndarray) -> ImuSample:
-        """IMU sample from (accel, gyro) averaged over the sample interval."""
-        m = self.imu_model.measure(accel_gyro_flu)
-        return ImuSample(self._time_us, frames.flu_to_frd(m[0:3]), frames.flu_to_frd(m[3:6]))
+        """IMU sample from (accel, gyro) averaged over the sample interval (both flipped to FRD at once)."""
+        m = frames.flu_to_frd(self.imu_model.measure(accel_gyro_flu).reshape(2, 3))
+        return ImuSample(self._time_us, m[0], m[1])
 
     def true_pose_w(self) -> tuple[np.ndarray, np.ndarray]:
         """Position and body-FLU attitude in R_w: for sensor models and scoring, never for control."""

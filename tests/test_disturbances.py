@@ -29,8 +29,10 @@ def test_dryden_scales_are_the_standard_s_low_altitude_forms():
 
 def _gusts(seed: int, n: int) -> tuple[DrydenScales, np.ndarray]:
     scales = DrydenScales.low_altitude(1.5, 0.5)
-    turbulence = DrydenTurbulence(scales, 1.0, DT_S, np.random.default_rng(seed))
-    return scales, np.array([turbulence.step() for _ in range(n)])
+    rng = np.random.default_rng(seed)
+    turbulence = DrydenTurbulence(scales, 1.0, DT_S, rng)
+    noise = rng.normal(size=(n, DrydenTurbulence.NOISE_WIDTH)).tolist()
+    return scales, np.array([turbulence.step(row) for row in noise])
 
 
 def test_dryden_turbulence_has_the_standard_s_variance_and_spectrum():
@@ -82,7 +84,7 @@ def test_motor_scatter_statistics():
 def test_disturbances_push_a_hovering_drone_and_the_ideal_world_does_not():
     flat = load_scenario("flat")
     dist = Disturbances(flat.disturbances, flat.wall_geometry(), DT_S, np.random.default_rng(1), world.ARM_LENGTH_M)
-    factors = np.array([dist.thrust_factors(1.5) for _ in range(2000)])
+    factors = np.array([(dist.advance(), dist.thrust_factors(1.5))[1] for _ in range(2000)])
     assert np.allclose(factors.mean(0), dist.motors.coefficients, atol=0.002)
     assert factors.std(0) == pytest.approx([0.01] * 4, rel=0.1)
     assert np.mean(dist.thrust_factors(0.04)) > 1.1  # on the pad: ground effect
