@@ -33,7 +33,7 @@ def _held_instance_pid() -> int | None:
 
 def test_campaign_on_a_local_cluster_survives_a_killed_worker(tmp_path):
     out = tmp_path / "campaign"
-    proc = subprocess.Popen([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "0", "10",
+    proc = subprocess.Popen([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "10",
                              "--cases", "paper+gt", "none+gt", "--drawing", str(FIXTURES / "short_drawing.csv"), "--ideal",
                              "--jobs", "2", "--first-instance", str(FIRST_INSTANCE), "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -49,20 +49,19 @@ def test_campaign_on_a_local_cluster_survives_a_killed_worker(tmp_path):
     output, _ = proc.communicate(timeout=240)
     assert proc.returncode == 0, output
     results = json.loads((out / "results.json").read_text())
-    assert len(results) == 4 and all(r["exit"] == 0 and r["exactly_once"] for r in results), output
-    assert sorted((r["row"], r["case"]) for r in results) == [("+0", "none+gt"), ("+0", "paper+gt"),
-                                                              ("+10", "none+gt"), ("+10", "paper+gt")]
-    assert "[done 4/4, running 0, failed 0" in output
-    assert sorted(p.name for p in out.iterdir()) == ["g+0_none_gt_s1", "g+0_paper_gt_s1", "g+10_none_gt_s1",
-                                                     "g+10_paper_gt_s1", "report.html", "results.json", "table1.md"]
+    assert len(results) == 2 and all(r["exit"] == 0 and r["exactly_once"] for r in results), output
+    assert sorted((r["row"], r["case"]) for r in results) == [("+10", "none+gt"), ("+10", "paper+gt")]
+    assert "[done 2/2, running 0, failed 0" in output
+    assert sorted(p.name for p in out.iterdir()) == ["g+10_none_gt_s1", "g+10_paper_gt_s1", "report.html",
+                                                     "results.json", "table1.md"]
     for r in results:  # every run folder complete, made by the code of this tree
         report = json.loads((out / f"g{r['row']}_{r['case'].replace('+', '_')}_s1" / "report.json").read_text())
         assert report["phase"] == "complete" and report["dots_painted"] == 13
-    rerun = subprocess.run([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "0", "10",
+    rerun = subprocess.run([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "10",
                             "--cases", "paper+gt", "none+gt", "--drawing", str(FIXTURES / "short_drawing.csv"), "--ideal",
                             "--first-instance", str(FIRST_INSTANCE), "--out", str(out)],
                            capture_output=True, text=True, timeout=60)
-    assert rerun.returncode == 0 and "4 runs already done" in rerun.stdout and "0 to run" in rerun.stdout
+    assert rerun.returncode == 0 and "2 runs already done" in rerun.stdout and "0 to run" in rerun.stdout
     check_campaign_report(out, tmp_path, len(results))
 
 

@@ -8,7 +8,8 @@ import pytest
 from conftest import FIXTURES, run_dotpaint
 from tools.results import rmse_cm_from_csv
 
-pytestmark = pytest.mark.xdist_group("test_run_integration")  # its module fixture runs once, on one worker
+# the module fixture runs once, on one worker: the tests that use it go to that worker, the others anywhere
+on_fixture_worker = pytest.mark.xdist_group("test_run_integration")
 
 LEVER_ARM_M = 0.30  # pad centre + radius: the paper's estimate absorbs it into delta_y
 
@@ -22,6 +23,7 @@ def short_run(tmp_path_factory):
     return proc, out
 
 
+@on_fixture_worker
 def test_short_mission_paints_every_dot_exactly_once(short_run):
     proc, out = short_run
     assert proc.returncode == 0, proc.stderr
@@ -37,6 +39,7 @@ def test_short_mission_paints_every_dot_exactly_once(short_run):
     assert (out / "drawing.png").stat().st_size > 10_000
 
 
+@on_fixture_worker
 def test_estimate_converges_to_the_placement(short_run):
     _, out = short_run
     est = json.loads((out / "report.json").read_text())["estimate"]
@@ -68,6 +71,7 @@ def test_bad_drawing_fails_cleanly_and_writes_nothing(tmp_path):
     assert not out.exists()
 
 
+@on_fixture_worker
 def test_no_estimation_misses_by_more_at_ten_degrees(short_run, tmp_path):
     _, out_paper = short_run
     out = tmp_path / "none"
@@ -98,6 +102,7 @@ def test_vo_mission_flies_on_board_localisation_only(tmp_path):
         assert (out / plot).exists()
 
 
+@on_fixture_worker
 def test_report_html_shows_every_figure_in_a_browser(short_run, tmp_path):
     import re
 
@@ -117,6 +122,7 @@ def test_report_html_shows_every_figure_in_a_browser(short_run, tmp_path):
     assert pixels.shape[0] > 3000 and pixels.std() > 0.05  # a page of pictures, not a blank one
 
 
+@on_fixture_worker
 def test_replay_opens_in_foxglove_s_reader(short_run):
     """replay.mcap read back with Foxglove's own MCAP reader and protobuf decoder."""
     from mcap.reader import make_reader

@@ -9,7 +9,8 @@ from conftest import FIXTURES, run_dotpaint_all
 from tools.random_walls import write_random_walls
 from tools.results import rmse_cm_from_csv
 
-pytestmark = pytest.mark.xdist_group("test_segmented_walls")  # its module fixture runs once, on one worker
+# the module fixture runs once, on one worker: the tests that use it go to that worker, the others anywhere
+on_fixture_worker = pytest.mark.xdist_group("test_segmented_walls")
 
 WIDE = str(FIXTURES / "wide_drawing.csv")  # 22 dots over the whole width: every segment is painted
 PAPER_WALLS = ["wall3-m10-0-p10", "wall3-m15-0-p15", "wall3-p10-0-p10", "wall3-m10-0-m10"]
@@ -43,6 +44,7 @@ def paper_walls_best(tmp_path_factory):
     return {name: (root / name, report) for name, report in zip(PAPER_WALLS, reports)}
 
 
+@on_fixture_worker
 @pytest.mark.parametrize("name", PAPER_WALLS)
 def test_best_paints_the_papers_walls_and_models_them(paper_walls_best, name):
     out, report = paper_walls_best[name]
@@ -68,6 +70,7 @@ def test_paper_and_none_on_a_segmented_wall(tmp_path):
     assert none["wall_model"] is None and not (tmp_path / "none" / "wall_model.json").exists()
 
 
+@on_fixture_worker
 def test_best_generalises_to_random_walls(paper_walls_best, tmp_path):
     """Seeded random walls (2-4 segments, widths 0.8-2 m, angles within 20 deg, convex and concave
     corners): best's RMSE stays within 1.5x of its mean on the paper's four walls."""
