@@ -89,10 +89,10 @@ class MulticopterController:
 
     def velocity_command(self, sp: Setpoint, pose: PoseSample) -> Vec3:
         g = self.gains
-        vx, vy, vz = (0.0, 0.0, 0.0) if sp.velocity_ned_mps is None else (float(v) for v in sp.velocity_ned_mps)
+        vx, vy, vz = (0.0, 0.0, 0.0) if sp.velocity_ned_mps is None else map(float, sp.velocity_ned_mps)
         if sp.position_ned_m is not None:
             (kx, ky, kz), (x, y, z) = g.pos_p, pose.position_ned_m.tolist()
-            px, py, pz = (float(v) for v in sp.position_ned_m)
+            px, py, pz = map(float, sp.position_ned_m)
             vx, vy, vz = vx + kx * (px - x), vy + ky * (py - y), vz + kz * (pz - z)
         xy = math.hypot(vx, vy)
         if xy > g.max_vel_xy_mps:
@@ -143,8 +143,8 @@ class MulticopterController:
         kx, ky, kz = self._rate_torque_p
         tx, ty, tz = kx * (rate_x - wx), ky * (rate_y - wy), kz * (rate_z - wz)
         full = af.max_thrust_per_motor_n
-        motors = tuple(min(max((a * thrust + b * tx + c * ty + d * tz) / full, 0.0), 1.0)
-                       for a, b, c, d in self._mix)
+        motors = tuple([min(max((a * thrust + b * tx + c * ty + d * tz) / full, 0.0), 1.0)
+                        for a, b, c, d in self._mix])
         return ControlOutput(motors=motors, thrust_n=thrust, acc_sp_ned=(ax, ay, az))
 
 

@@ -53,15 +53,22 @@ class SimVehicle:
         if gyro_adr != accel_adr + 3:
             raise ValueError("the IMU expects the gyro's sensor data right after the accelerometer's")
         self._imu_slice = slice(accel_adr, accel_adr + 6)
-        self._xfrc_force = self.data.xfrc_applied[self._body, :3]  # a view into MjData: written every step
-        self.origin_w = self.data.xpos[self._body].copy()  # O_rho: where R_rho starts
+        # views into MjData, made once: each attribute access of MjData makes a new array (250 Hz, several a step)
+        self._xfrc_force = self.data.xfrc_applied[self._body, :3]  # written every step
+        self._position_w = self.data.xpos[self._body]
+        self._r_w_flu = self.data.xmat[self._body].reshape(3, 3)
+        self._velocity_w = self.data.qvel[0:3]
+        self._imu_flu = self.data.sensordata[self._imu_slice]
+        self._actuator_force = self.data.actuator_force
+        self._motor_gain = self.model.actuator_gainprm[:, 0]  # MjModel's, the same way
+        self.origin_w = self._position_w.copy()  # O_rho: where R_rho starts
         self.gamma_rad = placement.gamma_rad
         self._ned_from_w = frames.ned_from_wall(self.gamma_rad)
         self._motors = [0.0] * 4
         self._timestep_s = float(self.model.opt.timestep)
         self._contact_force = np.zeros(6)
         self._clock_changed()
-        self._imu = self._measure_imu(self.data.sensordata[self._imu_slice])
+        self._imu = self._measure_imu(self._imu_flu)
         self._pose = self._true_pose()
 
     # -- clock -------------------------------------------------------------
@@ -85,9 +92,9 @@ class SimVehicle:
 
     def _true_pose(self) -> PoseSample:
         """Ground truth in R_rho (the "GT" position source), as LOCAL_NED."""
-        d, a = self.data, self._ned_from_w
-        r_ned_frd = frames.frd_attitude(a @ d.xmat[self._body].reshape(3, 3))
-        return PoseSample(self._time_us, a @ (d.xpos[self._body] - self.origin_w), a @ d.qvel[0:3], r_ned_frd)
+        a = self._ned_from_w
+        r_ned_frd = frames.frd_attitude(a @ self._r_w_flu)
+        return PoseSample(self._time_us, a @ (self._position_w - self.origin_w), a @ self._velocity_w, r_ned_frd)
 
     def read_battery(self) -> BatterySample:
         return self.battery.sample()
@@ -106,7 +113,7 @@ class SimVehicle:
         d, m = self.data, self.model
         d.ctrl[:] = self._motors
         if self.disturbances is None:
-            self._xfrc_force[:] = d.qvel[0:3] * -ROTOR_DRAG_NS_PER_M
+            self._xfrc_force[:] = self._velocity_w * -ROTOR_DRAG_NS_PER_M
         else:
             self._disturb()
         nstep = max(1, int(round(dt_s / self._timestep_s)))
@@ -114,7 +121,7 @@ class SimVehicle:
         imu_sum = None
         for _ in range(nstep):
             mujoco.mj_step(m, d)
-            imu_sum = d.sensordata[self._imu_slice].copy() if imu_sum is None else imu_sum + d.sensordata[self._imu_slice]
+            imu_sum = self._imu_flu.copy() if imu_sum is None else imu_sum + self._imu_flu
             if d.ncon:  # without a contact there is no paint to record
                 self.paint.observe(d.time, *self._pad_contact_w(), events=events)
         self.paint.finished(d.time, events)
@@ -128,14 +135,14 @@ class SimVehicle:
     def _disturb(self) -> None:
         """The rough world's forces for one control period: drag on the air-relative velocity, the wall's
         suction, and each motor's thrust factor (scatter, ripple, ground effect) on its actuator's gain."""
-        d, dist = self.data, self.disturbances
+        dist = self.disturbances
         wx, wy, wz = dist.advance()
-        vx, vy, vz = d.qvel[0:3].tolist()
-        x, y, z = d.xpos[self._body].tolist()
-        fx, fy = dist.wall_force_w_n(x, y, float(d.actuator_force.sum()))
+        vx, vy, vz = self._velocity_w.tolist()
+        x, y, z = self._position_w.tolist()
+        fx, fy = dist.wall_force_w_n(x, y, float(self._actuator_force.sum()))
         k = ROTOR_DRAG_NS_PER_M
         self._xfrc_force[:] = (fx - k * (vx - wx), fy - k * (vy - wy), -k * (vz - wz))
-        self.model.actuator_gainprm[:, 0] = [world.MAX_THRUST_PER_MOTOR_N * f for f in dist.thrust_factors(z)]
+        self._motor_gain[:] = [world.MAX_THRUST_PER_MOTOR_N * f for f in dist.thrust_factors(z)]
 
     def _pad_contact_w(self) -> tuple[np.ndarray | None, str, float]:
         """Where the pad touches a wall segment, that segment's geom name and the normal force."""
@@ -158,7 +165,7 @@ class SimVehicle:
 
     def true_pose_w(self) -> tuple[np.ndarray, np.ndarray]:
         """Position and body-FLU attitude in R_w: for sensor models and scoring, never for control."""
-        return self.data.xpos[self._body].copy(), self.data.xmat[self._body].reshape(3, 3).copy()
+        return self._position_w.copy(), self._r_w_flu.copy()
 
     def place_on_pad(self, dx_m: float, dy_m: float, dyaw_rad: float) -> None:
         """The ground crew puts the drone back on its pad after a swap, a little off."""

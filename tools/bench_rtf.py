@@ -1,6 +1,7 @@
 """``python -m tools.bench_rtf``: how fast the whole multi-process stack runs, and where the time goes.
 
-For the 140-dot flat mission (gt and vo) it runs ``dotpaint run`` (lockstep,
+For the 140-dot flat mission (gt and vo; in the scenario's rough world, the
+default, and in the ideal one) it runs ``dotpaint run`` (lockstep,
 every process on loopback, signed) alone on the machine and reports the
 real-time factor (RTF: simulated s per wall s, from the mission's start),
 each process's CPU milliseconds per simulated second and peak RSS, and the
@@ -41,6 +42,7 @@ GRID_SHAPES = {35: (7, 5), 140: (14, 10), 560: (28, 20)}  # dots: (columns, rows
 class BenchRun:
     label: str
     localization: str
+    world: str  # "rough" (the scenario's disturbances: the default) or "ideal" (--ideal)
     dots: int
     sim_time_s: float
     wall_time_s: float  # from the mission's start (the RTF's clock)
@@ -77,11 +79,13 @@ def python_speed_index_s() -> float:
     return best
 
 
-def run_once(label: str, localization: str, drawing: str | None, instance: int, code: Path = REPO) -> BenchRun:
+def run_once(label: str, localization: str, drawing: str | None, instance: int, code: Path = REPO,
+             world: str = "rough") -> BenchRun:
     """One ``dotpaint run`` with the code in ``code`` (a checkout: its packages shadow the installed ones)."""
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "tools.run", "--localization", localization, "--instance", str(instance),
-               "--out", tmp, "--quiet"] + (["--drawing", drawing] if drawing else [])
+               "--out", tmp, "--quiet"] + (["--drawing", drawing] if drawing else []) + (
+               ["--ideal"] if world == "ideal" else [])
         start = time.monotonic()
         proc = subprocess.Popen(cmd, cwd=code)
         sampler = TreeSampler(proc.pid).start()
@@ -89,7 +93,7 @@ def run_once(label: str, localization: str, drawing: str | None, instance: int, 
         total_wall_s = time.monotonic() - start
         usage = sampler.stop()
         r = json.loads((Path(tmp) / "report.json").read_text())
-    return BenchRun(label, localization, r["dots_planned"], r["sim_time_s"], r["wall_time_s"], total_wall_s,
+    return BenchRun(label, localization, world, r["dots_planned"], r["sim_time_s"], r["wall_time_s"], total_wall_s,
                     r["real_time_factor"], {u.role: (u.cpu_s, u.peak_rss_mb) for u in usage.values()}, code)
 
 
@@ -131,7 +135,7 @@ def _all_cpu_ms_per_sim_s(run: BenchRun) -> float:
 
 def render_against(rev: str, pairs: list[tuple[str, BenchRun, BenchRun]]) -> list[str]:
     lines = ["", f"## Before and after: the code of {rev} against HEAD", "",
-             "The same 140-dot missions, alternating old and new code (medians of the rounds):", "",
+             "The same 140-dot missions (rough world), alternating old and new code (medians of the rounds):", "",
              f"| localization | rounds | RTF at {rev} | RTF at HEAD | speed-up | sim CPU ms/sim s | mission CPU ms/sim s "
              "| all processes CPU ms/sim s | exit codes |", "|---|---|---|---|---|---|---|---|---|"]
     for loc in dict.fromkeys(loc for loc, _, _ in pairs):
@@ -173,19 +177,19 @@ def render(runs: list[BenchRun], grids: list[BenchRun], limit: dict, wall_s: flo
         "",
         "## The 140-dot flat mission",
         "",
-        "| localization | sim s | wall s | RTF | % of bare MuJoCo | " + " | ".join(
+        "| world | localization | sim s | wall s | RTF | % of bare MuJoCo | " + " | ".join(
             f"{r} CPU ms/sim s | {r} peak RSS MB" for r in ROLES) + " | whole run wall s | exit |",
-        "|" + "---|" * (5 + 2 * len(ROLES) + 2),
+        "|" + "---|" * (6 + 2 * len(ROLES) + 2),
     ]
     for run in runs:
         cells = []
         for role in ROLES:
             cpu_s, rss = run.usage.get(role, (float("nan"), float("nan")))
             cells += [f"{1000.0 * cpu_s / run.sim_time_s:.1f}", f"{rss:.0f}"]
-        lines.append(f"| {run.localization} | {run.sim_time_s:.0f} | {run.wall_time_s:.1f} | {run.rtf:.1f} | "
+        lines.append(f"| {run.world} | {run.localization} | {run.sim_time_s:.0f} | {run.wall_time_s:.1f} | {run.rtf:.1f} | "
                      f"{100.0 * run.rtf / limit['mj_step_rtf']:.0f} % | " + " | ".join(cells)
                      + f" | {run.total_wall_s:.1f} | {run.exit_code} |")
-    lines += ["", "## Cost per dot (gt, grid drawings at one spacing)", "",
+    lines += ["", "## Cost per dot (gt, rough world, grid drawings at one spacing)", "",
               f"Grids of {GRID_SPACING_M * 100:.0f} cm spacing; wall and CPU per dot must not grow with the "
               "drawing.", "",
               "| dots | sim s | wall s | RTF | sim s per dot | wall ms per dot | CPU ms per dot (all processes) | "
@@ -203,6 +207,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m tools.bench_rtf", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--localizations", nargs="+", default=["gt", "vo"])
+    p.add_argument("--worlds", nargs="+", default=["rough", "ideal"], choices=["rough", "ideal"],
+                   help="the 140-dot missions in the scenario's rough world and in the ideal one (--ideal)")
     p.add_argument("--grids", type=int, nargs="*", default=sorted(GRID_SHAPES), choices=sorted(GRID_SHAPES),
                    help="cost-per-dot drawings (none: skip)")
     p.add_argument("--instance", type=int, default=5)
@@ -214,9 +220,10 @@ def main(argv: list[str] | None = None) -> int:
     speed_start = python_speed_index_s()
     limit = step_limit()
     runs = []
-    for loc in args.localizations:
-        runs.append(run_once(f"140 {loc}", loc, None, args.instance))
-        print(f"{loc}: RTF {runs[-1].rtf:.1f}", flush=True)
+    for world in args.worlds:
+        for loc in args.localizations:
+            runs.append(run_once(f"140 {loc}", loc, None, args.instance, world=world))
+            print(f"{world} {loc}: RTF {runs[-1].rtf:.1f}", flush=True)
     grids = []
     with tempfile.TemporaryDirectory() as tmp:
         for dots in args.grids:
