@@ -36,7 +36,7 @@ from mission.estimators import RigidEstimate
 from mission.journal import Journal
 from mission.link import VehicleLink, mavlink
 from mission.painter import PaintMission
-from mission.painter_types import BEST_PAINTER, PainterConfig, Setpoint
+from mission.painter_types import PainterConfig, Setpoint, painter_config
 from mission.plan import build_plan
 from mission.publisher import StatePublisher
 from mission.vehicle_state import VehicleState
@@ -114,9 +114,8 @@ class MissionComputer:
         self.publisher = StatePublisher(session, args.vehicle)
         self.actions = VehicleActions(self.link.send, self.link.mav, self.vehicle)
         initial = RigidEstimate(np.array([0.0, -args.nominal_distance, args.home_height]), 0.0, 0)
-        config = PainterConfig(standoff_m=args.standoff, approach_speed_mps=args.approach_speed,
-                               return_battery_fraction=args.return_battery,
-                               **(BEST_PAINTER if args.estimator == "best" else {}))
+        config = painter_config(args.estimator, args.localization, standoff_m=args.standoff,
+                                approach_speed_mps=args.approach_speed, return_battery_fraction=args.return_battery)
         self.journal = Journal(args.journal) if args.journal else None
         saved = self.journal.load() if self.journal else None
         estimator = make_estimator(args.estimator, initial, args.wall_model, args.projection, args.pad_reach,

@@ -58,6 +58,9 @@ class PaintMission(SortieLifecycle):
         self.message = ""
         self._since_s = 0.0
         self._settled_since: float | None = None
+        self._aborts_this_dot = 0
+        self._abort_checked = False
+        self._start_m = 0.0  # where on the approach line the next approach starts (> 0 after a broken-off one)
         self._hold = np.zeros(3)
         self._hold_psi_rad = 0.0
         self._backing_off = False
@@ -138,8 +141,9 @@ class PaintMission(SortieLifecycle):
     def _tick_goto(self, now_s: float) -> None:
         if self._interrupted(now_s):
             return
-        if self._arrived(now_s, self._waiting_point(), self._aimed_position()):
+        if self._arrived(now_s, self._start_point(), self._aimed_position()):
             self.detector.arm()
+            self._abort_checked = False
             self._enter(Phase.APPROACH, now_s)
 
     def _tick_approach(self, now_s: float) -> None:
@@ -150,9 +154,37 @@ class PaintMission(SortieLifecycle):
         if travelled > self.config.standoff_m + self.config.approach_overshoot_m:
             self.detector.disarm()
             self.fail(now_s, f"no contact for dot {self.current}")
+        elif self._spoiled(travelled, direction):
+            self.detector.disarm()
+            self._aborts_this_dot += 1
+            # back off hard (the waiting point is the hold: the position loop saturates), and fly the last
+            # stretch again from ``retreat_distance_m`` before the touch once past it
+            self._start_m = self.config.standoff_m - self.config.retreat_distance_m
+            self._hold, self._hold_psi_rad = self._waiting_point(), self.estimator.yaw_reference_rad(self._ref())
+            self._enter(Phase.RETREAT, now_s)
+
+    def _spoiled(self, travelled_m: float, direction: np.ndarray) -> bool:
+        """``abort_cross_track_m``: where the pad will cross the wall, the cross-track error and its rate now
+        carried on for the time left to the touch, is that far off the line (a gust took it), with
+        ``abort_decision_m`` still to go.  Checked once an approach."""
+        c = self.config
+        if (c.abort_cross_track_m is None or self._abort_checked or self._aborts_this_dot >= c.max_aborts_per_dot
+                or travelled_m < c.standoff_m - c.abort_decision_m):
+            return False
+        self._abort_checked = True
+        time_to_touch_s = max(c.standoff_m - travelled_m, 0.0) / c.approach_speed_mps
+        predicted = self._aimed_position() + self.vehicle.velocity_rho_mps * time_to_touch_s
+        offset = self._waiting_point() - predicted
+        return float(np.linalg.norm(offset - (offset @ direction) * direction)) > c.abort_cross_track_m
 
     def _tick_retreat(self, now_s: float) -> None:
         if self._interrupted(now_s):
+            return
+        if self._start_m > 0.0:  # an approach broken off: back past the start of the last stretch
+            direction = self.estimator.approach_direction_rho(self._ref())
+            if (self._aimed_position() - self._waiting_point()) @ direction <= self._start_m:
+                self._settled_since = None
+                self._enter(Phase.GOTO, now_s)
             return
         if np.linalg.norm(self.vehicle.position_rho_m - self._hold) < 0.1:
             self._next_dot(now_s)
@@ -163,6 +195,10 @@ class PaintMission(SortieLifecycle):
 
     def _waiting_point(self) -> np.ndarray:
         return waiting_point(self.estimator, self._ref(), self.config.standoff_m)
+
+    def _start_point(self) -> np.ndarray:
+        """Where the approach starts: the waiting point, or on its line nearer the wall after an abort."""
+        return self._waiting_point() + self._start_m * self.estimator.approach_direction_rho(self._ref())
 
     def _lever_offset(self) -> np.ndarray:
         """``aim_pad``: how far the lean moved the pad from where a level drone holds it (else zero)."""
@@ -181,7 +217,8 @@ class PaintMission(SortieLifecycle):
             return False
         if self._settled_since is None:
             self._settled_since = now_s
-        return now_s - self._settled_since >= c.settle_time_s
+        # a last stretch flown again needs no settling: its own check at the end judges it
+        return now_s - self._settled_since >= (c.settle_time_s if self._start_m == 0.0 else 0.0)
 
     def _first_unpainted(self) -> int:
         return next((s.index for s in self.states if not s.painted), len(self.states))
@@ -189,6 +226,7 @@ class PaintMission(SortieLifecycle):
     def _next_dot(self, now_s: float) -> None:
         """The first unpainted dot in painting order, whatever happened since the last one."""
         self.current = self._first_unpainted()
+        self._start_m = 0.0  # from its waiting point
         if self.current >= len(self.plan):
             self._go_home(now_s, Phase.RETURN)
         elif self.vehicle.battery_fraction < self.config.return_battery_fraction:
@@ -199,6 +237,7 @@ class PaintMission(SortieLifecycle):
 
     def _on_contact(self, time_s: float) -> None:
         dot = self.plan[self.current]
+        self._aborts_this_dot, self._start_m = 0, 0.0
         contact = self.vehicle.position_at(time_s)
         state = self.states[self.current]
         state.painted = True
@@ -242,7 +281,7 @@ class PaintMission(SortieLifecycle):
     def _setpoint(self) -> Setpoint:
         psi = self.estimator.yaw_reference_rad(self._ref())
         if self.phase == Phase.GOTO:
-            return Setpoint(psi, position_rho_m=self._waiting_point() - self._lever_offset())
+            return Setpoint(psi, position_rho_m=self._start_point() - self._lever_offset())
         if self.phase == Phase.APPROACH:
             return Setpoint(psi, velocity_rho_mps=approach_velocity(self.estimator, self._ref(),
                                                                     self._aimed_position(), self.config))

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dotpaint.airframe import PAD_DIAMETER_M
+
 
 @dataclass(frozen=True)
 class PainterConfig:
@@ -26,6 +28,12 @@ class PainterConfig:
     swap_timeout_s: float = 900.0  # give up waiting for the crew
     aim_pad: bool = False  # aim the pad, not the centre of gravity, through the attitude (mission/pad_lever.py)
     pad_lever_filter_s: float = 0.5
+    # An approach whose pad is farther than ``abort_cross_track_m`` off the line when ``abort_decision_m`` from
+    # the expected touch is broken off (None: never) and flown again from ``retreat_distance_m`` before the
+    # touch; at most ``max_aborts_per_dot`` times a dot.
+    abort_cross_track_m: float | None = None
+    abort_decision_m: float = 0.10  # the velocity loop (4 /s) stops 0.3 m/s within ~8 cm: it never touches
+    max_aborts_per_dot: int = 3
 
 
 # ``best``'s painter, for moving air (the paper's painter keeps the defaults: it steers the centre of gravity
@@ -38,7 +46,24 @@ class PainterConfig:
 # gamma = 0, best+gt, seed 1 (RMSE, cm): defaults 5.07; hold 3 /s 3.18, with the pad aimed (mission/pad_lever.py)
 # 2.70 (its z part 2.07 -> 1.36); 4.5 /s aimed 2.13; 6 /s 4.05 and 8 /s 13.2 (the along-wall loop rings).
 # 4.5 /s keeps a margin of 1.3 in gain to the ringing; the same on the -15/0/+15 wall: 2.16.
-BEST_PAINTER = {"aim_pad": True, "hold_gain_per_s": 4.5}
+# The last stretch, timed by the error: a touch predicted to miss by more than the pad's radius (its blot
+# would not cover the dot's centre) is broken off 10 cm before the wall and flown again from 30 cm.  Measured in
+# the rough world, best+gt, seed 1 / seed 2 (RMSE cm; simulated mission s): without it 2.24 / 2.50 (1481 /
+# 1496 s); judged on the error now 1.97 / 2.10 (2047 / 2156 s); on the error carried on at its rate to the
+# touch 1.65 / 1.80 (2677 / 2659 s), and the same without settling before a stretch flown again 1.79 / 1.60
+# (2295 / 2283 s, about one break-off a dot: kept); gamma +15 1.86, wall -15/0/+15 1.88 (seed 1).  Not in vo
+# (:func:`painter_config`): there the wall the tracker's frame expects is centimetres off, and a break-off
+# 10 cm before the expected touch touched the wall 18 times in one run (gamma 0, seed 1: stray marks).
+BEST_PAINTER = {"aim_pad": True, "hold_gain_per_s": 4.5, "abort_cross_track_m": PAD_DIAMETER_M / 2.0}
+
+
+def painter_config(estimator: str, localization: str, **fields) -> PainterConfig:
+    """The painter for an estimator and a localisation: ``best``'s (:data:`BEST_PAINTER`), whose break-off
+    needs the position along the approach to millimetres (ground truth, not vo)."""
+    best = dict(BEST_PAINTER) if estimator == "best" else {}
+    if localization != "gt":
+        best.pop("abort_cross_track_m", None)
+    return PainterConfig(**fields, **best)
 
 
 class Phase(enum.Enum):

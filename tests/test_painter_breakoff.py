@@ -1,0 +1,90 @@
+"""best's break-off of a spoiled approach (mission/painter.py ``_spoiled``), on the painter itself: a real
+estimator, vehicle state, MAVLink action encoder and zenoh publisher (loopback, this test's port); the
+vehicle's state is written as the autopilot's telemetry would set it."""
+import numpy as np
+import pytest
+import zenoh
+
+from dotpaint import bus
+from dotpaint.airframe import PAD_DIAMETER_M
+from dotpaint.mavlink_udp import new_parser
+from dotpaint.px4 import Px4Mode
+from mission.actions import VehicleActions
+from mission.estimator_choice import make_estimator
+from mission.estimators import RigidEstimate
+from mission.painter import PaintMission
+from mission.painter_types import Phase, painter_config
+from mission.plan import PlannedDot
+from mission.publisher import StatePublisher
+from mission.vehicle_state import VehicleState
+
+INSTANCE = 177  # this test's zenoh port
+
+
+@pytest.fixture(scope="module")
+def session():
+    with zenoh.open(bus.loopback_config(listen_port=bus.zenoh_ports(INSTANCE)[0])) as s:
+        yield s
+
+
+def _mission(session, localization: str = "gt") -> tuple[PaintMission, VehicleState]:
+    vehicle = VehicleState(armed=True, mode=Px4Mode.OFFBOARD, battery_fraction=1.0, battery_seen=True)
+    estimator = make_estimator("best", RigidEstimate(np.array([0.0, -1.1, 0.04]), 0.0, 0))
+    mission = PaintMission(painter_config("best", localization), estimator,
+                           VehicleActions(lambda msg: None, new_parser(255, 191), vehicle),
+                           StatePublisher(session, f"v{INSTANCE}"), vehicle)
+    mission.load([PlannedDot(0, "drawing", np.array([0.0, 0.0, 1.5]), 0)])
+    mission.lever = None  # the pad is where the centre of gravity says (a level drone)
+    mission.phase = Phase.GOTO
+    return mission, vehicle
+
+
+def _at(vehicle: VehicleState, mission: PaintMission, travelled_m: float, cross_m: np.ndarray, time_s: float,
+        velocity_rho_mps=(0.0, 0.0, 0.0)) -> None:
+    direction = mission.estimator.approach_direction_rho(mission.plan[0].ref_w)
+    vehicle.set_position(mission._waiting_point() + travelled_m * direction + cross_m, np.array(velocity_rho_mps),
+                         time_s)
+    vehicle.time_s = time_s
+    mission.tick(time_s)
+
+
+def _approach(session, cross_m, velocity=(0.0, 0.3, 0.0), localization="gt") -> tuple[PaintMission, VehicleState]:
+    """Settle at the waiting point, then be 5 cm inside the decision distance with ``cross_m`` off the line."""
+    mission, vehicle = _mission(session, localization)
+    for k in range(40):  # settle_time_s at the waiting point
+        _at(vehicle, mission, 0.0, np.zeros(3), 0.02 * k)
+    assert mission.phase == Phase.APPROACH
+    standoff = mission.config.standoff_m
+    _at(vehicle, mission, standoff - 0.15, np.zeros(3), 1.0, velocity)  # before the decision point: nothing
+    assert mission.phase == Phase.APPROACH
+    _at(vehicle, mission, standoff - 0.09, np.asarray(cross_m, float), 1.2, velocity)
+    return mission, vehicle
+
+
+def test_an_approach_on_the_line_goes_on_to_the_touch(session):
+    mission, _ = _approach(session, [0.005, 0.0, -0.005])
+    assert mission.phase == Phase.APPROACH and mission.detector.armed
+
+
+def test_an_approach_off_by_more_than_the_pad_s_radius_is_flown_again_from_30_cm(session):
+    radius = PAD_DIAMETER_M / 2
+    mission, vehicle = _approach(session, [1.5 * radius, 0.0, 0.0])
+    assert mission.phase == Phase.RETREAT and not mission.detector.armed
+    standoff, back = mission.config.standoff_m, mission.config.retreat_distance_m
+    _at(vehicle, mission, standoff - back + 0.02, np.zeros(3), 1.4)  # still backing off
+    assert mission.phase == Phase.RETREAT
+    _at(vehicle, mission, standoff - back - 0.02, np.zeros(3), 1.6)  # past the start of the last stretch
+    assert mission.phase == Phase.GOTO
+    _at(vehicle, mission, standoff - back, np.zeros(3), 1.62)  # there and still: no settling needed
+    assert mission.phase == Phase.APPROACH and mission.detector.armed and not mission.states[0].painted
+
+
+def test_the_break_off_judges_where_the_error_is_going(session):
+    """On the line now, but drifting across it at 10 cm/s: 0.3 s from the touch it will be 3 cm off."""
+    mission, _ = _approach(session, [0.0, 0.0, 0.0], velocity=(0.10, 0.3, 0.0))
+    assert mission.phase == Phase.RETREAT
+
+
+def test_in_vo_an_approach_is_never_broken_off(session):
+    mission, _ = _approach(session, [0.05, 0.0, 0.0], localization="vo")
+    assert mission.config.abort_cross_track_m is None and mission.phase == Phase.APPROACH
