@@ -1,6 +1,6 @@
 """best's break-off of a spoiled approach (mission/painter.py ``_spoiled``), on the painter itself: a real
-estimator, vehicle state, MAVLink action encoder and zenoh publisher (loopback, this test's port); the
-vehicle's state is written as the autopilot's telemetry would set it."""
+estimator, vehicle state, MAVLink action encoder and zenoh publisher (a peer that listens and connects
+nowhere: no port); the vehicle's state is written as the autopilot's telemetry would set it."""
 import numpy as np
 import pytest
 import zenoh
@@ -18,12 +18,9 @@ from mission.plan import PlannedDot
 from mission.publisher import StatePublisher
 from mission.vehicle_state import VehicleState
 
-INSTANCE = 177  # this test's zenoh port
-
-
 @pytest.fixture(scope="module")
 def session():
-    with zenoh.open(bus.loopback_config(listen_port=bus.zenoh_ports(INSTANCE)[0])) as s:
+    with zenoh.open(bus.loopback_config()) as s:
         yield s
 
 
@@ -32,7 +29,7 @@ def _mission(session, localization: str = "gt") -> tuple[PaintMission, VehicleSt
     estimator = make_estimator("best", RigidEstimate(np.array([0.0, -1.1, 0.04]), 0.0, 0))
     mission = PaintMission(painter_config("best", localization), estimator,
                            VehicleActions(lambda msg: None, new_parser(255, 191), vehicle),
-                           StatePublisher(session, f"v{INSTANCE}"), vehicle)
+                           StatePublisher(session, "breakoff"), vehicle)
     mission.load([PlannedDot(0, "drawing", np.array([0.0, 0.0, 1.5]), 0)])
     mission.lever = None  # the pad is where the centre of gravity says (a level drone)
     mission.phase = Phase.GOTO
