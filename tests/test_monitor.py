@@ -10,17 +10,28 @@ from conftest import FIXTURES
 INSTANCE = 16
 
 
-def _start_monitor(stdout, run: subprocess.Popen) -> subprocess.Popen:
-    """The monitor, once the mission computer answers (it exits 2 until then): tried again for as
-    long as the mission runs, so a loaded machine's slow start is waited for, not a wall-clock window."""
+def _follow(run: subprocess.Popen) -> tuple[int, str]:
+    """The monitor on a terminal (the dashboard mode) until it exits.  Started again while it finds no
+    mission computer (exit 2: at start-up, or its first query unanswered on a loaded machine) and the
+    mission still runs: a slow start is waited for, not a wall-clock window."""
     while True:
-        proc = subprocess.Popen([sys.executable, "-m", "tools.cli", "monitor", "--instance", str(INSTANCE)],
-                                stdout=stdout, stderr=subprocess.PIPE)
-        try:
-            if proc.wait(1.0) != 2 or run.poll() is not None:
-                return proc
-        except subprocess.TimeoutExpired:
-            return proc  # connected and following
+        main, terminal = pty.openpty()
+        monitor = subprocess.Popen([sys.executable, "-m", "tools.cli", "monitor", "--instance", str(INSTANCE)],
+                                   stdout=terminal, stderr=subprocess.PIPE)
+        os.close(terminal)
+        output = b""
+        while True:
+            try:
+                chunk = os.read(main, 65536)
+            except OSError:  # the monitor closed its end
+                break
+            if not chunk:
+                break
+            output += chunk
+        os.close(main)
+        code = monitor.wait(60)
+        if code != 2 or run.poll() is not None:
+            return code, output.decode()
         time.sleep(0.2)
 
 
@@ -28,21 +39,9 @@ def test_monitor_redraws_a_dashboard_until_the_mission_completes(tmp_path):
     run = subprocess.Popen([sys.executable, "-m", "tools.cli", "run", "--drawing", str(FIXTURES / "short_drawing.csv"),
                             "--instance", str(INSTANCE), "--out", str(tmp_path / "run"), "--quiet", "--no-plots", "--ideal"],
                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    main, terminal = pty.openpty()  # the monitor's stdout is a terminal: the dashboard mode
-    monitor = _start_monitor(terminal, run)
-    os.close(terminal)
-    output = b""
-    while True:
-        try:
-            chunk = os.read(main, 65536)
-        except OSError:  # the monitor closed its end
-            break
-        if not chunk:
-            break
-        output += chunk
-    assert monitor.wait(60) == 0
+    code, text = _follow(run)
+    assert code == 0
     assert run.wait(120) == 0, run.stderr.read()
-    text = output.decode()
     assert "\x1b[2K" in text and "\x1b[" in text.split("\x1b[2K", 2)[-1]  # lines cleared and redrawn in place
     final = text.rsplit("dotpaint v16", 1)[-1]
     assert "phase    complete" in final and "13/13" in final and "#" * 40 in final
