@@ -166,11 +166,14 @@ class PaintMission(SortieLifecycle):
     def _spoiled(self, travelled_m: float, direction: np.ndarray) -> bool:
         """``abort_cross_track_m``: where the pad will cross the wall, the cross-track error and its rate now
         carried on for the time left to the touch, is that far off the line (a gust took it), with
-        ``abort_decision_m`` still to go.  Checked once an approach."""
+        ``abort_decision_m`` still to go.  Checked once an approach, never for a registration dot (seen: the
+        first dot of the wall -10/0/-10 was 9 cm nearer than the placement put it, and a break-off touched)."""
         c = self.config
         if (c.abort_cross_track_m is None or self._abort_checked or self._aborts_this_dot >= c.max_aborts_per_dot
                 or travelled_m < c.standoff_m - c.abort_decision_m):
             return False
+        if self.plan[self.current].kind == "registration":
+            return False  # where the wall is, only the operator's placement says yet: 10 cm may be past it
         self._abort_checked = True
         time_to_touch_s = max(c.standoff_m - travelled_m, 0.0) / c.approach_speed_mps
         predicted = self._aimed_position() + self.vehicle.velocity_rho_mps * time_to_touch_s

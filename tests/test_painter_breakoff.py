@@ -24,13 +24,13 @@ def session():
         yield s
 
 
-def _mission(session, localization: str = "gt") -> tuple[PaintMission, VehicleState]:
+def _mission(session, localization: str = "gt", kind: str = "drawing") -> tuple[PaintMission, VehicleState]:
     vehicle = VehicleState(armed=True, mode=Px4Mode.OFFBOARD, battery_fraction=1.0, battery_seen=True)
     estimator = make_estimator("best", RigidEstimate(np.array([0.0, -1.1, 0.04]), 0.0, 0))
     mission = PaintMission(painter_config("best", localization), estimator,
                            VehicleActions(lambda msg: None, new_parser(255, 191), vehicle),
                            StatePublisher(session, "breakoff"), vehicle)
-    mission.load([PlannedDot(0, "drawing", np.array([0.0, 0.0, 1.5]), 0)])
+    mission.load([PlannedDot(0, kind, np.array([0.0, 0.0, 1.5]), 0)])
     mission.lever = None  # the pad is where the centre of gravity says (a level drone)
     mission.phase = Phase.GOTO
     return mission, vehicle
@@ -45,9 +45,10 @@ def _at(vehicle: VehicleState, mission: PaintMission, travelled_m: float, cross_
     mission.tick(time_s)
 
 
-def _approach(session, cross_m, velocity=(0.0, 0.3, 0.0), localization="gt") -> tuple[PaintMission, VehicleState]:
-    """Settle at the waiting point, then be 5 cm inside the decision distance with ``cross_m`` off the line."""
-    mission, vehicle = _mission(session, localization)
+def _approach(session, cross_m, velocity=(0.0, 0.3, 0.0), localization="gt",
+              kind="drawing") -> tuple[PaintMission, VehicleState]:
+    """Settle at the waiting point, then be 1 cm inside the decision distance with ``cross_m`` off the line."""
+    mission, vehicle = _mission(session, localization, kind)
     for k in range(40):  # settle_time_s at the waiting point
         _at(vehicle, mission, 0.0, np.zeros(3), 0.02 * k)
     assert mission.phase == Phase.APPROACH
@@ -85,3 +86,9 @@ def test_the_break_off_judges_where_the_error_is_going(session):
 def test_in_vo_an_approach_is_never_broken_off(session):
     mission, _ = _approach(session, [0.05, 0.0, 0.0], localization="vo")
     assert mission.config.abort_cross_track_m is None and mission.phase == Phase.APPROACH
+
+
+def test_a_registration_dot_is_never_broken_off(session):
+    """Before its first contacts only the operator's placement says where the wall is: 10 cm may be past it."""
+    mission, _ = _approach(session, [0.05, 0.0, 0.0], kind="registration")
+    assert mission.phase == Phase.APPROACH
