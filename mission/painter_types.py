@@ -57,11 +57,14 @@ class PainterConfig:
 BEST_PAINTER = {"aim_pad": True, "hold_gain_per_s": 4.5, "abort_cross_track_m": PAD_DIAMETER_M / 2.0}
 
 
-def painter_config(estimator: str, localization: str, **fields) -> PainterConfig:
-    """The painter for an estimator and a localisation: ``best``'s (:data:`BEST_PAINTER`), whose break-off
-    needs the position along the approach to millimetres (ground truth, not vo)."""
+def painter_config(estimator: str, localization: str, wall_model: str = "flat", **fields) -> PainterConfig:
+    """The painter for an estimator, a localisation and a wall model: ``best``'s (:data:`BEST_PAINTER`), whose
+    break-off needs the touch's distance known to millimetres: ground truth (not vo) and a flat wall, whose
+    registration contacts fix it for every dot.  On a segmented wall a segment's angle is known only from
+    contacts on it: in the scorecard's wall -10/0/-10 (seed 1, 1de2de9) break-offs at the first dots of the
+    right segment touched it twice (stray marks)."""
     best = dict(BEST_PAINTER) if estimator == "best" else {}
-    if localization != "gt":
+    if localization != "gt" or wall_model != "flat":
         best.pop("abort_cross_track_m", None)
     return PainterConfig(**fields, **best)
 

@@ -88,6 +88,12 @@ def test_in_vo_an_approach_is_never_broken_off(session):
     assert mission.config.abort_cross_track_m is None and mission.phase == Phase.APPROACH
 
 
+def test_on_a_segmented_wall_the_break_off_is_off():
+    """A segment's angle is known only from contacts on it: the touch's distance is not known to mm."""
+    assert painter_config("best", "gt", "segments").abort_cross_track_m is None
+    assert painter_config("best", "gt", "flat").abort_cross_track_m == PAD_DIAMETER_M / 2
+
+
 def test_a_registration_dot_is_never_broken_off(session):
     """Before its first contacts only the operator's placement says where the wall is: 10 cm may be past it."""
     mission, _ = _approach(session, [0.05, 0.0, 0.0], kind="registration")
