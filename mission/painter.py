@@ -150,7 +150,7 @@ class PaintMission(SortieLifecycle):
         if self._interrupted(now_s):
             return
         direction = self.estimator.approach_direction_rho(self._ref())
-        travelled = (self.vehicle.position_rho_m - self._waiting_point()) @ direction
+        travelled = self._travelled(self.vehicle.position_rho_m)
         if travelled > self.config.standoff_m + self.config.approach_overshoot_m:
             self.detector.disarm()
             self.fail(now_s, f"no contact for dot {self.current}")
@@ -184,8 +184,7 @@ class PaintMission(SortieLifecycle):
         if self._interrupted(now_s):
             return
         if self._start_m > 0.0:  # an approach broken off: back past the start of the last stretch
-            direction = self.estimator.approach_direction_rho(self._ref())
-            if (self._aimed_position() - self._waiting_point()) @ direction <= self._start_m:
+            if self._travelled(self._aimed_position()) <= self._start_m:
                 self._settled_since = None
                 self._enter(Phase.GOTO, now_s)
             return
@@ -198,6 +197,10 @@ class PaintMission(SortieLifecycle):
 
     def _waiting_point(self) -> np.ndarray:
         return waiting_point(self.estimator, self._ref(), self.config.standoff_m)
+
+    def _travelled(self, position_rho_m: np.ndarray) -> float:
+        """How far ``position_rho_m`` is along the approach line from the waiting point."""
+        return float((position_rho_m - self._waiting_point()) @ self.estimator.approach_direction_rho(self._ref()))
 
     def _start_point(self) -> np.ndarray:
         """Where the approach starts: the waiting point, or on its line nearer the wall after an abort."""

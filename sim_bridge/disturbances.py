@@ -25,6 +25,7 @@ from scipy import linalg
 
 from dotpaint.scenario import DisturbancesSection
 from dotpaint.wall import WallGeometry
+from sim_bridge.sensors import NormalBlocks
 
 FT_PER_M = 3.2808399
 ROTOR_RADIUS_M = 0.07  # the airframe's propellers (sim_bridge/world.py draws them)
@@ -92,8 +93,6 @@ def _discretised(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray,
 
 
 class DrydenTurbulence:
-    NOISE_WIDTH = 5  # white-noise inputs per step: one for u, two each for v and w
-
     """Gust velocity in R_w: u along x_w (along the wall), v along y_w, w up.
 
     Exact discrete-time Dryden filters at the step it is advanced with, so the
@@ -101,6 +100,8 @@ class DrydenTurbulence:
     period: the filters (one first-order, two second-order blocks) run in plain
     floats, in the order the matrix products would add them, on the caller's noise.
     """
+
+    NOISE_WIDTH = 5  # white-noise inputs per step: one for u, two each for v and w
 
     def __init__(self, scales: DrydenScales, speed_mps: float, dt_s: float, rng: np.random.Generator):
         self.scales = scales
@@ -138,24 +139,6 @@ class DrydenTurbulence:
         self._x = out
         self.wind_w_mps = self._output()
         return self.wind_w_mps
-
-
-class NormalBlocks:
-    """Standard normal draws of ``width`` numbers per call, drawn ``rows`` calls ahead: a block's rows
-    are the very numbers one draw per call would give (a generator fills an array in order), and one
-    numpy call per control period costs as much as the model it feeds."""
-
-    def __init__(self, rng: np.random.Generator, width: int, rows: int = 1024):
-        self._rng, self._width, self._rows = rng, width, rows
-        self._block: list[list[float]] = []
-        self._next = 0
-
-    def next(self) -> list[float]:
-        if self._next == len(self._block):
-            self._block, self._next = self._rng.normal(size=(self._rows, self._width)).tolist(), 0
-        row = self._block[self._next]
-        self._next += 1
-        return row
 
 
 def ground_effect_factor(rotor_height_m: float, radius_m: float = ROTOR_RADIUS_M) -> float:

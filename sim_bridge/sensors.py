@@ -22,31 +22,39 @@ class ImuNoise:
         return cls(imu.accel_noise_mps2, imu.accel_bias_mps2, imu.gyro_noise_radps, imu.gyro_bias_radps)
 
 
-NOISE_BLOCK_SAMPLES = 1024  # noise drawn this many samples at a time: one draw per sample costs as much as the rest
+class NormalBlocks:
+    """Standard normal draws of ``width`` numbers per call, drawn ``rows`` calls ahead: a block's rows
+    are the very numbers one draw per call would give (a generator fills an array in order), and one
+    numpy call per control period costs as much as the model it feeds."""
+
+    def __init__(self, rng: np.random.Generator, width: int, rows: int = 1024):
+        self._rng, self._width, self._rows = rng, width, rows
+        self._block: list[list[float]] = []
+        self._next = 0
+
+    def next(self) -> list[float]:
+        if self._next == len(self._block):
+            self._block, self._next = self._rng.normal(size=(self._rows, self._width)).tolist(), 0
+        row = self._block[self._next]
+        self._next += 1
+        return row
 
 
 class ImuModel:
     """Adds a fixed turn-on bias and white noise to true specific force and rates.
 
-    Works on the 6-vector (accel, gyro) in one go: it runs at 250 Hz.  The
-    noise comes from blocks drawn ahead; a block's rows are the very numbers
-    one draw per sample would give (a generator fills an array in order).
+    Works on the 6-vector (accel, gyro) in one go: it runs at 250 Hz, on
+    noise drawn in blocks (:class:`NormalBlocks`).
     """
 
     def __init__(self, noise: ImuNoise, rng: np.random.Generator):
         self.noise = noise
-        self._rng = rng
         self.accel_bias = rng.normal(0.0, noise.accel_bias_mps2, 3)
         self.gyro_bias = rng.normal(0.0, noise.gyro_bias_radps, 3)
         self._bias6 = np.concatenate([self.accel_bias, self.gyro_bias])
         self._sigma6 = np.array([noise.accel_noise_mps2] * 3 + [noise.gyro_noise_radps] * 3)
-        self._noise = np.empty((0, 6))
-        self._next = 0
+        self._noise = NormalBlocks(rng, 6)
 
     def measure(self, accel_gyro_true: np.ndarray) -> np.ndarray:
         """(accel, gyro) measured from their true values, as one 6-vector."""
-        if self._next == len(self._noise):
-            self._noise, self._next = self._rng.normal(0.0, 1.0, (NOISE_BLOCK_SAMPLES, 6)), 0
-        unit = self._noise[self._next]
-        self._next += 1
-        return accel_gyro_true + self._bias6 + self._sigma6 * unit
+        return accel_gyro_true + self._bias6 + self._sigma6 * np.array(self._noise.next())

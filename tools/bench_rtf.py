@@ -89,12 +89,12 @@ def run_once(label: str, localization: str, drawing: str | None, instance: int, 
         start = time.monotonic()
         proc = subprocess.Popen(cmd, cwd=code)
         sampler = TreeSampler(proc.pid).start()
-        code = proc.wait()
+        exit_code = proc.wait()
         total_wall_s = time.monotonic() - start
         usage = sampler.stop()
         r = json.loads((Path(tmp) / "report.json").read_text())
     return BenchRun(label, localization, world, r["dots_planned"], r["sim_time_s"], r["wall_time_s"], total_wall_s,
-                    r["real_time_factor"], {u.role: (u.cpu_s, u.peak_rss_mb) for u in usage.values()}, code)
+                    r["real_time_factor"], {u.role: (u.cpu_s, u.peak_rss_mb) for u in usage.values()}, exit_code)
 
 
 def step_limit() -> dict:
