@@ -114,7 +114,7 @@ class MissionComputer:
         self.publisher = StatePublisher(session, args.vehicle)
         self.actions = VehicleActions(self.link.send, self.link.mav, self.vehicle)
         initial = RigidEstimate(np.array([0.0, -args.nominal_distance, args.home_height]), 0.0, 0)
-        config = painter_config(args.estimator, args.localization, args.wall_model, standoff_m=args.standoff,
+        config = painter_config(args.estimator, args.localization, standoff_m=args.standoff,
                                 approach_speed_mps=args.approach_speed, return_battery_fraction=args.return_battery)
         self.journal = Journal(args.journal) if args.journal else None
         saved = self.journal.load() if self.journal else None

@@ -117,8 +117,14 @@ class PaintMission(SortieLifecycle):
         # the specific force of a drone at rest, on FRD y: R^T (0, 0, -g), from the autopilot's attitude
         gravity_y = -STANDARD_GRAVITY_MPS2 * float(self.vehicle.r_ned_from_frd[2, 1])
         event = self.detector.feed(time_s, accel_y_frd_mps2, gravity_y)
-        if event is not None and self.phase == Phase.APPROACH:
+        if event is not None and (self.phase == Phase.APPROACH or self._breaking_off):
             self._on_contact(event.time_s)
+
+    @property
+    def _breaking_off(self) -> bool:
+        """Backing off from a broken-off approach: a touch now (the wall nearer than the estimate said, and
+        0.3 m/s take ~8 cm to stop) is this dot's contact, not a stray mark."""
+        return self.phase == Phase.RETREAT and self._start_m > 0.0
 
     @property
     def running(self) -> bool:
@@ -155,8 +161,7 @@ class PaintMission(SortieLifecycle):
             self.detector.disarm()
             self.fail(now_s, f"no contact for dot {self.current}")
         elif self._spoiled(travelled, direction):
-            self.detector.disarm()
-            self._aborts_this_dot += 1
+            self._aborts_this_dot += 1  # the detector stays armed while backing off (:attr:`_breaking_off`)
             # back off hard (the waiting point is the hold: the position loop saturates), and fly the last
             # stretch again from ``retreat_distance_m`` before the touch once past it
             self._start_m = self.config.standoff_m - self.config.retreat_distance_m
@@ -185,6 +190,7 @@ class PaintMission(SortieLifecycle):
             return
         if self._start_m > 0.0:  # an approach broken off: back past the start of the last stretch
             if self._travelled(self._aimed_position()) <= self._start_m:
+                self.detector.disarm()
                 self._settled_since = None
                 self._enter(Phase.GOTO, now_s)
             return

@@ -51,20 +51,20 @@ class PainterConfig:
 # the rough world, best+gt, seed 1 / seed 2 (RMSE cm; simulated mission s): without it 2.24 / 2.50 (1481 /
 # 1496 s); judged on the error now 1.97 / 2.10 (2047 / 2156 s); on the error carried on at its rate to the
 # touch 1.65 / 1.80 (2677 / 2659 s), and the same without settling before a stretch flown again 1.79 / 1.60
-# (2295 / 2283 s, about one break-off a dot: kept); gamma +15 1.86, wall -15/0/+15 1.88 (seed 1).  Not in vo
-# (:func:`painter_config`): there the wall the tracker's frame expects is centimetres off, and a break-off
+# (2295 / 2283 s, about one break-off a dot: kept); gamma +15 1.86, wall -15/0/+15 1.88 (seed 1).  A touch while
+# backing off is the dot's contact (mission/painter.py ``_breaking_off``): the break-off is decided where the
+# estimate puts the wall 10 cm ahead, and the first dots of a segment whose angle no contact has measured yet
+# may find it nearer (wall -10/0/-10, seed 1, 1de2de9: two such touches, then unrecorded stray marks).  Not in
+# vo (:func:`painter_config`): there the wall the tracker's frame expects is centimetres off, and a break-off
 # 10 cm before the expected touch touched the wall 18 times in one run (gamma 0, seed 1: stray marks).
 BEST_PAINTER = {"aim_pad": True, "hold_gain_per_s": 4.5, "abort_cross_track_m": PAD_DIAMETER_M / 2.0}
 
 
-def painter_config(estimator: str, localization: str, wall_model: str = "flat", **fields) -> PainterConfig:
-    """The painter for an estimator, a localisation and a wall model: ``best``'s (:data:`BEST_PAINTER`), whose
-    break-off needs the touch's distance known to millimetres: ground truth (not vo) and a flat wall, whose
-    registration contacts fix it for every dot.  On a segmented wall a segment's angle is known only from
-    contacts on it: in the scorecard's wall -10/0/-10 (seed 1, 1de2de9) break-offs at the first dots of the
-    right segment touched it twice (stray marks)."""
+def painter_config(estimator: str, localization: str, **fields) -> PainterConfig:
+    """The painter for an estimator and a localisation: ``best``'s (:data:`BEST_PAINTER`), whose break-off needs
+    the touch's distance known to millimetres where the painter steers: ground truth, not vo."""
     best = dict(BEST_PAINTER) if estimator == "best" else {}
-    if localization != "gt" or wall_model != "flat":
+    if localization != "gt":
         best.pop("abort_cross_track_m", None)
     return PainterConfig(**fields, **best)
 

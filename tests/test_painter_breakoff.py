@@ -7,6 +7,7 @@ import zenoh
 
 from dotpaint import bus
 from dotpaint.airframe import PAD_DIAMETER_M
+from dotpaint.frames import STANDARD_GRAVITY_MPS2
 from dotpaint.mavlink_udp import new_parser
 from dotpaint.px4 import Px4Mode
 from mission.actions import VehicleActions
@@ -67,12 +68,12 @@ def test_an_approach_on_the_line_goes_on_to_the_touch(session):
 def test_an_approach_off_by_more_than_the_pad_s_radius_is_flown_again_from_30_cm(session):
     radius = PAD_DIAMETER_M / 2
     mission, vehicle = _approach(session, [1.5 * radius, 0.0, 0.0])
-    assert mission.phase == Phase.RETREAT and not mission.detector.armed
+    assert mission.phase == Phase.RETREAT and mission.detector.armed  # a touch while backing off still counts
     standoff, back = mission.config.standoff_m, mission.config.retreat_distance_m
     _at(vehicle, mission, standoff - back + 0.02, np.zeros(3), 1.4)  # still backing off
     assert mission.phase == Phase.RETREAT
     _at(vehicle, mission, standoff - back - 0.02, np.zeros(3), 1.6)  # past the start of the last stretch
-    assert mission.phase == Phase.GOTO
+    assert mission.phase == Phase.GOTO and not mission.detector.armed
     _at(vehicle, mission, standoff - back, np.zeros(3), 1.62)  # there and still: no settling needed
     assert mission.phase == Phase.APPROACH and mission.detector.armed and not mission.states[0].painted
 
@@ -88,10 +89,21 @@ def test_in_vo_an_approach_is_never_broken_off(session):
     assert mission.config.abort_cross_track_m is None and mission.phase == Phase.APPROACH
 
 
-def test_on_a_segmented_wall_the_break_off_is_off():
-    """A segment's angle is known only from contacts on it: the touch's distance is not known to mm."""
-    assert painter_config("best", "gt", "segments").abort_cross_track_m is None
-    assert painter_config("best", "gt", "flat").abort_cross_track_m == PAD_DIAMETER_M / 2
+def test_a_touch_while_backing_off_is_the_dot_s_contact(session):
+    """The wall nearer than the estimate said (a segment no contact has measured yet): the pad reaches it
+    before the back-off has stopped the approach; that mark is the dot's, painted once, not a stray mark."""
+    mission, vehicle = _approach(session, [PAD_DIAMETER_M, 0.0, 0.0])
+    assert mission.phase == Phase.RETREAT
+    mission.imu(1.22, 0.5 * STANDARD_GRAVITY_MPS2)  # the pad hits the wall: |a_yb| over 0.25 g
+    assert mission.states[0].painted and mission.states[0].contact_time_s == 1.22
+    assert mission.phase == Phase.RETREAT and not mission.detector.armed  # the ordinary back-off of a contact
+    assert mission.states[0].contact_rho is not None  # and the wall estimate was given it
+
+
+def test_the_break_off_acts_on_every_wall_model_in_gt_only():
+    assert painter_config("best", "gt").abort_cross_track_m == PAD_DIAMETER_M / 2
+    assert painter_config("best", "vo").abort_cross_track_m is None
+    assert painter_config("paper", "gt").abort_cross_track_m is None
 
 
 def test_a_registration_dot_is_never_broken_off(session):
