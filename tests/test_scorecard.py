@@ -34,3 +34,26 @@ def test_the_geometry_behind_the_reasons():
     assert flat_bias_cm(10) == flat_bias_cm(-10) and 14.0 < flat_bias_cm(10) < 14.5  # paper-notes: 14.2 cm
     assert 21.5 < flat_bias_cm(15) < 22.0  # paper-notes: 21.7 cm
     assert 19.3 < unestimated_offset_cm(10) < 19.5  # our none+gt at +-10 deg: 19.4 cm in the ideal world
+
+
+def test_the_scored_runs_are_kept_and_a_later_folder_replaces_its_cells(tmp_path):
+    """``--render-only --also``: a cell run again later replaces the earlier run of the same row, case and
+    seed; the merged runs are written to ``--keep-runs``, from which the same card is scored again."""
+    import json
+    from tools import scorecard
+
+    def folder(name: str, runs: dict[int, list[dict]]):
+        for table, results in runs.items():
+            (tmp_path / name / f"table{table}").mkdir(parents=True)
+            (tmp_path / name / f"table{table}" / "results.json").write_text(json.dumps(results))
+        return str(tmp_path / name)
+
+    first = folder("first", {1: [_result("+0", "none+gt", 4.0), _result("+0", "paper+gt", 5.0)], 2: []})
+    later = folder("later", {1: [_result("+0", "none+gt", 4.5)]})
+    kept, card = tmp_path / "kept", tmp_path / "card.md"
+    scorecard.main(["--render-only", "--out", first, "--also", later, "--keep-runs", str(kept), "--result", str(card)])
+    merged = json.loads((kept / "table1" / "results.json").read_text())
+    assert sorted((r["case"], r["rmse_cm"]) for r in merged) == [("none+gt", 4.5), ("paper+gt", 5.0)]
+    again = tmp_path / "again.md"
+    scorecard.main(["--render-only", "--out", str(kept), "--keep-runs", str(kept), "--result", str(again)])
+    assert again.read_text() == card.read_text()

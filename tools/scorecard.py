@@ -38,6 +38,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--also", nargs="*", default=[], metavar="DIR",
                    help="with --render-only: campaign folders (DIR/table1, DIR/table2) whose runs replace --out's "
                         "of the same row, case and seed (a case run again at a later commit)")
+    p.add_argument("--keep-runs", default="results/scorecard_runs", metavar="DIR",
+                   help="where the scored runs' summaries go (DIR/table1/results.json, DIR/table2/results.json): "
+                        "committed, so that `--render-only --out DIR` scores them again and a later session's "
+                        "seeds or cells join them with --also")
     return p.parse_args(argv)
 
 
@@ -167,6 +171,9 @@ def main(argv: list[str] | None = None) -> int:
             newer = json.loads(path.read_text()) if path.exists() else []
             keys = {(r["row"], r["case"], r["seed"]) for r in newer}
             results[table] = [r for r in results[table] if (r["row"], r["case"], r["seed"]) not in keys] + newer
+        kept = Path(args.keep_runs) / f"table{table}" / "results.json"
+        kept.parent.mkdir(parents=True, exist_ok=True)
+        kept.write_text(json.dumps(results[table], indent=2) + "\n")
     md = render(results)
     Path(args.result).parent.mkdir(parents=True, exist_ok=True)
     Path(args.result).write_text(md)
