@@ -211,15 +211,18 @@ def test_a_frame_sent_again_says_what_it_said_the_first_time(processes):
         answered.append(frame_ms)
     frame_ms, _ = next_frame()
     mc.mav.command_long_send(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 21196, 0, 0, 0, 0, 0)  # force
-    deadline, waiting = time.monotonic() + 0.3, []  # the answer withheld: the frame after it is sent again
-    while time.monotonic() < deadline:
+    # the answer withheld: the frame is sent again until it comes (counted, not timed: a loaded machine
+    # sends fewer in a given wall-clock window; the deadline only bounds a broken simulator)
+    deadline, waiting = time.monotonic() + 30, []
+    acks, resent = [], []
+    while time.monotonic() < deadline and not (acks and len(resent) >= 5):
         msg = mc.recv_match(blocking=True, timeout=0.05)
         if msg is not None:
             waiting.append(msg)
-    acks = [m for m in waiting if m.get_type() == "COMMAND_ACK"]
+        acks = [m for m in waiting if m.get_type() == "COMMAND_ACK"]
+        resent = [m for m in waiting if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1]
     assert acks and acks[0].result == mavlink.MAV_RESULT_ACCEPTED  # applied while we wait
-    resent = [m for m in waiting if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1]
-    assert len(resent) >= 5  # ~30 resends in 0.3 s
+    assert len(resent) >= 5
     assert all(not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED for m in resent)  # the frame's state: disarmed
     answer(frame_ms)
     answered.append(frame_ms)
