@@ -87,11 +87,12 @@ def test_killed_simulator_is_named_and_the_mission_computer_notices(tmp_path):
 
 
 def test_hostile_frames_at_every_port_change_nothing(tmp_path):
-    """100,000 garbage, torn, forged-signature and foreign frames at each MAVLink port (arm, disarm,
-    land, mode changes, parameter sets, mission uploads, setpoints) while a signed mission flies."""
-    proc, report = fault_run(tmp_path, 176, "--drawing", SHORT, "--hostile", "100000")
+    """20,000 garbage, torn, forged-signature and foreign frames at each MAVLink port (arm, disarm,
+    land, mode changes, parameter sets, mission uploads, setpoints; the flood's 4,000 kinds five times each)
+    while a signed mission flies."""
+    proc, report = fault_run(tmp_path, 176, "--drawing", SHORT, "--hostile", "20000")
     assert proc.returncode == 0, proc.stderr
-    assert report["signed"] and report["faults"]["hostile_sent"] == 4 * 100_000
+    assert report["signed"] and report["faults"]["hostile_sent"] == 4 * 20_000
     assert_exactly_once(tmp_path, report)
     params = json.loads((tmp_path / "vehicle" / "params.json").read_text()) \
         if (tmp_path / "vehicle" / "params.json").exists() else {}

@@ -51,7 +51,10 @@ from tools.provenance import run_provenance
 from tools.recording import BusRecording
 
 STOP_GRACE_S = 5.0
-HOSTILE_RATE_HZ = 20_000  # hostile frames per second and port (--hostile)
+# hostile frames per second and port (--hostile): what a vehicle parses besides its mission; a flood beyond its
+# CPU is a denial of service, not a test of what the frames change (seen at 20 000 on a machine running Python 4x
+# slower than usual, beside two other missions: the simulator fell 3 s behind, the mission computer gave up)
+HOSTILE_RATE_HZ = 5_000
 SIM_DEATH_NOTICE_S = 5.0  # how long the mission computer gets to notice a dead simulator by itself
 EXIT_MISSION, EXIT_INPUT, EXIT_GCS, EXIT_RESULTS, EXIT_SIM_DIED, EXIT_MISSION_DIED, EXIT_TIMEOUT = 1, 2, 3, 4, 5, 6, 7
 
