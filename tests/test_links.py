@@ -213,14 +213,13 @@ def test_a_frame_sent_again_says_what_it_said_the_first_time(processes):
     mc.mav.command_long_send(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 21196, 0, 0, 0, 0, 0)  # force
     # the answer withheld: the frame is sent again until it comes (counted, not timed: a loaded machine
     # sends fewer in a given wall-clock window; the deadline only bounds a broken simulator)
-    deadline, waiting = time.monotonic() + 30, []
-    acks, resent = [], []
+    deadline, acks, resent = time.monotonic() + 30, [], []
     while time.monotonic() < deadline and not (acks and len(resent) >= 5):
         msg = mc.recv_match(blocking=True, timeout=0.05)
-        if msg is not None:
-            waiting.append(msg)
-        acks = [m for m in waiting if m.get_type() == "COMMAND_ACK"]
-        resent = [m for m in waiting if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1]
+        if msg is not None and msg.get_type() == "COMMAND_ACK":
+            acks.append(msg)
+        elif msg is not None and msg.get_type() == "HEARTBEAT" and msg.get_srcComponent() == 1:
+            resent.append(msg)
     assert acks and acks[0].result == mavlink.MAV_RESULT_ACCEPTED  # applied while we wait
     assert len(resent) >= 5
     assert all(not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED for m in resent)  # the frame's state: disarmed

@@ -1,6 +1,9 @@
 """The scorecard's arithmetic and reasons, on made-up results (tools/scorecard.py)."""
 from __future__ import annotations
 
+import json
+
+from tools import scorecard
 from tools.campaign import PAPER_TABLE_1, PAPER_TABLE_2, WALL3_ANGLES
 from tools.scorecard import flat_bias_cm, render, unestimated_offset_cm
 
@@ -39,9 +42,6 @@ def test_the_geometry_behind_the_reasons():
 def test_the_scored_runs_are_kept_and_a_later_folder_replaces_its_cells(tmp_path):
     """``--render-only --also``: a cell run again later replaces the earlier run of the same row, case and
     seed; the merged runs are written to ``--keep-runs``, from which the same card is scored again."""
-    import json
-    from tools import scorecard
-
     def folder(name: str, runs: dict[int, list[dict]]):
         for table, results in runs.items():
             (tmp_path / name / f"table{table}").mkdir(parents=True)
