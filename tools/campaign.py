@@ -32,7 +32,7 @@ from pathlib import Path
 from tools import run as dotpaint_run
 from tools.campaign_report import write_campaign_report
 from tools.engine import EngineOptions, RunOutcome, RunSpec, run_all
-from tools.provenance import run_provenance, same_run
+from tools.provenance import code_provenance, run_provenance, same_code, same_run
 
 # The paper's tables (cm): row -> (estimation+PTAM, estimation+GT, none+GT)
 PAPER_TABLE_1 = {0: (8.09, 5.67, 4.81), 10: (15.71, 4.67, 15.79), -10: (15.51, 7.71, 14.49),
@@ -187,7 +187,11 @@ def provenance_line(results: list[dict]) -> str:
     records = [r.get("provenance") or {} for r in results]
     commits = sorted({p.get("commit", "unknown")[:12] + (" (dirty)" if p.get("dirty") else "") for p in records})
     counts = sorted(set(collections.Counter((r["row"], r["case"]) for r in results).values()))
-    return (f"Runs: {len(results)}, made at commit {', '.join(commits) or 'n/a'}; runs per cell: "
+    now = code_provenance()
+    same = sum(same_code(p, now) for p in records)
+    code = (f"the code of {'all' if same == len(records) else f'{same} of {len(records)}'} of them is that of "
+            f"{now['commit'][:12]}{' (dirty)' if now['dirty'] else ''}, which tabulated them")
+    return (f"Runs: {len(results)}, made at commit {', '.join(commits) or 'n/a'} ({code}); runs per cell: "
             f"{'/'.join(map(str, counts)) or 'n/a'}; seeds {_values(results, 'seed')}.")
 
 
