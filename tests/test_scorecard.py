@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import json
 
-from tools import scorecard
+from tools import campaign, scorecard
 from tools.campaign import PAPER_TABLE_1, PAPER_TABLE_2, WALL3_ANGLES
 from tools.scorecard import flat_bias_cm, render, unestimated_offset_cm
 
@@ -57,3 +57,33 @@ def test_the_scored_runs_are_kept_and_a_later_folder_replaces_its_cells(tmp_path
     again = tmp_path / "again.md"
     scorecard.main(["--render-only", "--out", str(kept), "--keep-runs", str(kept), "--result", str(again)])
     assert again.read_text() == card.read_text()
+
+
+def test_kept_runs_carry_their_files_and_a_campaign_resumes_from_them(tmp_path):
+    """--keep-runs copies each scored run's report.json and dots.csv; --resume-from puts them into a new
+    campaign folder, where the campaign reuses a run whose provenance is what it would run now (a
+    machine without the run folders goes on where another stopped) and runs a stale one again."""
+    row = next(r for r in campaign.table_rows(1, [0], None, []) if r.label == "+0")
+    out = tmp_path / "out" / "table1"
+    fresh, stale = (campaign.run_name(row, "none+gt", seed) for seed in (1, 2))
+    for seed, name in ((1, fresh), (2, stale)):
+        provenance = campaign.expected_provenance(campaign.run_argv(row, "none+gt", seed))
+        if seed == 2:
+            provenance["run_args"]["seed"] = 7  # not what seed 2 runs
+        (out / name).mkdir(parents=True)
+        (out / name / "report.json").write_text(json.dumps({"phase": "complete", "exactly_once": True,
+                                                            "rmse_cm": 4.8, "provenance": provenance}))
+        (out / name / "dots.csv").write_text("dot\n")
+        (out / name / "flight.tlog").write_bytes(b"big")
+    (out / "results.json").write_text(json.dumps([_result("+0", "none+gt", 4.8, 1), _result("+0", "none+gt", 4.8, 2)]))
+    (tmp_path / "out" / "table2").mkdir()
+    (tmp_path / "out" / "table2" / "results.json").write_text("[]")
+    kept = tmp_path / "kept"
+    scorecard.main(["--render-only", "--out", str(tmp_path / "out"), "--keep-runs", str(kept),
+                    "--result", str(tmp_path / "card.md")])
+    assert sorted(p.name for p in (kept / "table1" / fresh).iterdir()) == ["dots.csv", "report.json"]
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    assert scorecard.seed_out(kept / "table1", elsewhere) == 2 and scorecard.seed_out(kept / "table1", elsewhere) == 0
+    assert campaign.finished(elsewhere, row, "none+gt", 1)["rmse_cm"] == 4.8
+    assert campaign.finished(elsewhere, row, "none+gt", 2) is None

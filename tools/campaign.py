@@ -189,7 +189,7 @@ def provenance_line(results: list[dict]) -> str:
     counts = sorted(set(collections.Counter((r["row"], r["case"]) for r in results).values()))
     now = code_provenance()
     same = sum(same_code(p, now) for p in records)
-    code = (f"the code of {'all' if same == len(records) else f'{same} of {len(records)}'} of them is that of "
+    code = (f"{'all' if same == len(records) else f'{same} of the {len(records)}'} run the code of "
             f"{now['commit'][:12]}{' (dirty)' if now['dirty'] else ''}, which tabulated them")
     return (f"Runs: {len(results)}, made at commit {', '.join(commits) or 'n/a'} ({code}); runs per cell: "
             f"{'/'.join(map(str, counts)) or 'n/a'}; seeds {_values(results, 'seed')}.")

@@ -13,6 +13,7 @@ import argparse
 import json
 import math
 import os
+import shutil
 import statistics
 import sys
 from pathlib import Path
@@ -24,6 +25,7 @@ from tools.campaign import PAPER_TABLE_1, PAPER_TABLE_2, WALL3_ANGLES
 PAPER_CASES = ("paper+vo", "paper+gt", "none+gt")  # the paper's three columns, in its order
 WITHIN = 1.5
 NOMINAL_DISTANCE_M = 1.1  # |delta_y| of the paper's placement
+KEPT_FILES = ("report.json", "dots.csv")  # what scores a run again or resumes it: ~12 KB of its ~55 MB
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -39,9 +41,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="with --render-only: campaign folders (DIR/table1, DIR/table2) whose runs replace --out's "
                         "of the same row, case and seed (a case run again at a later commit)")
     p.add_argument("--keep-runs", default="results/scorecard_runs", metavar="DIR",
-                   help="where the scored runs' summaries go (DIR/table1/results.json, DIR/table2/results.json): "
-                        "committed, so that `--render-only --out DIR` scores them again and a later session's "
-                        "seeds or cells join them with --also")
+                   help="where the scored runs' summaries go (DIR/tableN/results.json, and each run's report.json "
+                        "and dots.csv in DIR/tableN/RUN/): committed, so that `--render-only --out DIR` scores them "
+                        "again, a later session's seeds or cells join them with --also, and --resume-from DIR "
+                        "goes on where they stopped")
+    p.add_argument("--resume-from", nargs="*", default=[], metavar="DIR",
+                   help="kept runs (a --keep-runs folder) put into --out before the campaigns run: each is reused "
+                        "if its provenance is what the campaign would run now (the same run code, arguments, "
+                        "scenario), else run again")
     return p.parse_args(argv)
 
 
@@ -156,6 +163,38 @@ def render(results: dict[int, list[dict]]) -> str:
     return "\n".join(head + lines + tail) + "\n"
 
 
+def run_folder_name(table: int, result: dict) -> str:
+    """The campaign's folder name of a scored run (the paper's rows)."""
+    rows = {row.label: row for row in campaign.table_rows(table, list(PAPER_TABLE_1), None, [])}
+    return campaign.run_name(rows[result["row"]], result["case"], result["seed"])
+
+
+def seed_out(kept: Path, out: Path) -> int:
+    """Put the kept runs of ``kept`` into the campaign folder ``out`` where it has none of that name: the
+    campaign decides from each report.json whether it is still valid.  Returns how many were put there."""
+    count = 0
+    for run in sorted(p for p in kept.iterdir() if p.is_dir()) if kept.is_dir() else []:
+        if not (out / run.name).exists():
+            shutil.copytree(run, out / run.name)
+            count += 1
+    return count
+
+
+def keep(table: int, results: list[dict], sources: dict[tuple, Path], kept: Path) -> None:
+    """Write the scored runs' summaries and each run's :data:`KEPT_FILES` (where its folder is at hand) to ``kept``."""
+    kept.mkdir(parents=True, exist_ok=True)
+    (kept / "results.json").write_text(json.dumps(results, indent=2) + "\n")
+    for r in results:
+        name = run_folder_name(table, r)
+        source, target = sources[(r["row"], r["case"], r["seed"])] / name, kept / name
+        if not source.is_dir() or (target.exists() and target.samefile(source)):
+            continue
+        target.mkdir(exist_ok=True)
+        for file in KEPT_FILES:
+            if (source / file).exists():
+                shutil.copyfile(source / file, target / file)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     out = Path(args.out)
@@ -163,17 +202,20 @@ def main(argv: list[str] | None = None) -> int:
     for table in (1, 2):
         folder = out / f"table{table}"
         if not args.render_only:
+            folder.mkdir(parents=True, exist_ok=True)
+            for kept in args.resume_from:
+                print(f"{seed_out(Path(kept) / f'table{table}', folder)} kept runs put into {folder}", flush=True)
             codes.append(campaign.main(["--table", str(table), "--seeds", *map(str, args.seeds), "--jobs",
                                         str(args.jobs), "--out", str(folder), "--no-plots"]))
         results[table] = json.loads((folder / "results.json").read_text())
+        sources = {(r["row"], r["case"], r["seed"]): folder for r in results[table]}
         for other in args.also:
             path = Path(other) / f"table{table}" / "results.json"
             newer = json.loads(path.read_text()) if path.exists() else []
             keys = {(r["row"], r["case"], r["seed"]) for r in newer}
             results[table] = [r for r in results[table] if (r["row"], r["case"], r["seed"]) not in keys] + newer
-        kept = Path(args.keep_runs) / f"table{table}" / "results.json"
-        kept.parent.mkdir(parents=True, exist_ok=True)
-        kept.write_text(json.dumps(results[table], indent=2) + "\n")
+            sources.update({key: path.parent for key in keys})
+        keep(table, results[table], sources, Path(args.keep_runs) / f"table{table}")
     md = render(results)
     Path(args.result).parent.mkdir(parents=True, exist_ok=True)
     Path(args.result).write_text(md)
