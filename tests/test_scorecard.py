@@ -84,6 +84,6 @@ def test_kept_runs_carry_their_files_and_a_campaign_resumes_from_them(tmp_path):
     assert sorted(p.name for p in (kept / "table1" / fresh).iterdir()) == ["dots.csv", "report.json"]
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    assert scorecard.seed_out(kept / "table1", elsewhere) == 2 and scorecard.seed_out(kept / "table1", elsewhere) == 0
+    assert scorecard.restore_kept_runs(kept / "table1", elsewhere) == 2 and scorecard.restore_kept_runs(kept / "table1", elsewhere) == 0
     assert campaign.finished(elsewhere, row, "none+gt", 1)["rmse_cm"] == 4.8
     assert campaign.finished(elsewhere, row, "none+gt", 2) is None

@@ -163,13 +163,12 @@ def render(results: dict[int, list[dict]]) -> str:
     return "\n".join(head + lines + tail) + "\n"
 
 
-def run_folder_name(table: int, result: dict) -> str:
-    """The campaign's folder name of a scored run (the paper's rows)."""
-    rows = {row.label: row for row in campaign.table_rows(table, list(PAPER_TABLE_1), None, [])}
-    return campaign.run_name(rows[result["row"]], result["case"], result["seed"])
+def run_key(result: dict) -> tuple[str, str, int]:
+    """What a run is a sample of: (row, case, seed); a later run of the same key replaces it."""
+    return result["row"], result["case"], result["seed"]
 
 
-def seed_out(kept: Path, out: Path) -> int:
+def restore_kept_runs(kept: Path, out: Path) -> int:
     """Put the kept runs of ``kept`` into the campaign folder ``out`` where it has none of that name: the
     campaign decides from each report.json whether it is still valid.  Returns how many were put there."""
     count = 0
@@ -184,9 +183,10 @@ def keep(table: int, results: list[dict], sources: dict[tuple, Path], kept: Path
     """Write the scored runs' summaries and each run's :data:`KEPT_FILES` (where its folder is at hand) to ``kept``."""
     kept.mkdir(parents=True, exist_ok=True)
     (kept / "results.json").write_text(json.dumps(results, indent=2) + "\n")
+    rows = {row.label: row for row in campaign.table_rows(table, list(PAPER_TABLE_1), None, [])}
     for r in results:
-        name = run_folder_name(table, r)
-        source, target = sources[(r["row"], r["case"], r["seed"])] / name, kept / name
+        name = campaign.run_name(rows[r["row"]], r["case"], r["seed"])
+        source, target = sources[run_key(r)] / name, kept / name
         if not source.is_dir() or (target.exists() and target.samefile(source)):
             continue
         target.mkdir(exist_ok=True)
@@ -202,18 +202,18 @@ def main(argv: list[str] | None = None) -> int:
     for table in (1, 2):
         folder = out / f"table{table}"
         if not args.render_only:
-            folder.mkdir(parents=True, exist_ok=True)
             for kept in args.resume_from:
-                print(f"{seed_out(Path(kept) / f'table{table}', folder)} kept runs put into {folder}", flush=True)
+                print(f"{restore_kept_runs(Path(kept) / f'table{table}', folder)} kept runs put into {folder}",
+                      flush=True)
             codes.append(campaign.main(["--table", str(table), "--seeds", *map(str, args.seeds), "--jobs",
                                         str(args.jobs), "--out", str(folder), "--no-plots"]))
         results[table] = json.loads((folder / "results.json").read_text())
-        sources = {(r["row"], r["case"], r["seed"]): folder for r in results[table]}
+        sources = {run_key(r): folder for r in results[table]}
         for other in args.also:
             path = Path(other) / f"table{table}" / "results.json"
             newer = json.loads(path.read_text()) if path.exists() else []
-            keys = {(r["row"], r["case"], r["seed"]) for r in newer}
-            results[table] = [r for r in results[table] if (r["row"], r["case"], r["seed"]) not in keys] + newer
+            keys = {run_key(r) for r in newer}
+            results[table] = [r for r in results[table] if run_key(r) not in keys] + newer
             sources.update({key: path.parent for key in keys})
         keep(table, results[table], sources, Path(args.keep_runs) / f"table{table}")
     md = render(results)
