@@ -2,7 +2,7 @@
 
 One UDP socket where PX4 SITL's API link sends (14540 + N), identifying as
 sysid 1 / compid 191.  It answers one peer: the address its autopilot's
-HEARTBEAT (system ``target_system``, compid 1) comes from; until that peer
+messages (system ``target_system``, compid 1) come from; until that peer
 has been silent for ``PEER_SILENT_S`` no other address is heard, so a
 stranger's datagrams (forged or not) neither steer the vehicle state nor
 draw our setpoints away.  With a signing key every message must be signed.
@@ -49,10 +49,12 @@ class VehicleLink:
         return messages
 
     def _adopt(self, addr: tuple[str, int], parsed: list[mavlink.MAVLink_message]) -> bool:
-        """A new peer only on its autopilot's heartbeat, and only if the old one went silent."""
+        """A new peer only on a message of its autopilot, and only if the old one went silent.  Any message,
+        not only a HEARTBEAT (a heartbeat is as easy to forge): a lockstep simulator waiting for its answer
+        sends its frame again and nothing else, and a restarted mission computer must find it by that."""
         if self.peer is not None and time.monotonic() - self.last_heard_s < PEER_SILENT_S:
             return False
-        if not any(m.get_type() == "HEARTBEAT" and self.from_autopilot(m) for m in parsed):
+        if not any(self.from_autopilot(m) for m in parsed):
             return False
         self.peer = addr
         return True

@@ -24,7 +24,6 @@ import time
 
 import numpy as np
 import zenoh
-from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.link import TlogWriter
 from autopilot.node import AutopilotNode
@@ -90,7 +89,6 @@ class SimRunner:
         self.session = session
         self.stop = False
         self._ack_ms = -1
-        self._frame_heartbeat: mavlink.MAVLink_message | None = None  # the last frame's, for its resends
         self._mission_computer_heard = False
         self._api_queue: collections.deque = collections.deque()
         self.free_running = False  # lockstep suspended: the mission computer stopped answering
@@ -170,16 +168,19 @@ class SimRunner:
                 return
             if now - last_send >= resend_s:
                 self.api.resend_last()
-                self._send_heartbeat(self._frame_heartbeat if engaged else None)  # idle: say what changes
+                # engaged, the API link gets the frame as it was and nothing else (see _mark_frame); the other
+                # links' clients (a ground station) hear the vehicle go on. Idle: say what changes
+                self._send_heartbeat([s for s in self.node.links if s.link is not self.api] if engaged else None)
                 last_send = now
             ready, _, _ = select.select(sockets, [], [], max(0.0, resend_s - (now - last_send)))
             if ready:
                 self._dispatch_link("gcs")
                 self._api_queue.extend(self.api.receive())
 
-    def _send_heartbeat(self, heartbeat: mavlink.MAVLink_message | None = None) -> None:
-        """``heartbeat``: this one (packed afresh for each link), else one of the vehicle's state now."""
-        self.node.send_all(lambda mav: heartbeat or self.node.telemetry.build("HEARTBEAT", mav))
+    def _send_heartbeat(self, links: list | None = None) -> None:
+        """A HEARTBEAT of the vehicle's state now, on ``links`` (default: every link)."""
+        for state in self.node.links if links is None else links:
+            state.link.send(self.node.telemetry.build("HEARTBEAT", state.link.mav))
 
     def wait_for_mission_computer(self) -> None:
         """Lockstep: simulated time starts once the mission computer is heard, so that the first
@@ -202,13 +203,14 @@ class SimRunner:
     def _mark_frame(self) -> None:
         """Close the frame: its telemetry and the SYSTEM_TIME mark, in one datagram per link.
 
-        The frame's heartbeat is kept for the frame's resends (a restarted mission computer finds the
-        vehicle by it): built then, a resend told the mission computer of commands applied while the
-        frame waited for its answer, at times that depend on the machine's load (seen: a TAKEOFF mode
-        shown in one run and not in the other, the mission took over 2.6 s later, the run diverged)."""
+        What the mission computer learns comes in frames only: a frame's resends on the API link are that
+        datagram again, with no heartbeat beside it.  A heartbeat there, even one of the frame's own state,
+        told the mission computer of an arming or a mode up to a second before the frame's 1 Hz HEARTBEAT
+        would, at times that depend on the machine's load (seen: two runs of one seed, the take-off 0.5 s
+        apart, on a loaded machine).  A restarted mission computer finds its vehicle by the resent frame
+        (mission/link.py adopts its autopilot on any of its messages)."""
         self.api.queue(self.api.mav.system_time_encode(0, self.vehicle.time_us() // 1000))
         self.node.flush()
-        self._frame_heartbeat = self.node.telemetry.build("HEARTBEAT", self.api.mav)
 
     def run(self) -> None:
         if self.args.lockstep:

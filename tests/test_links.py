@@ -181,9 +181,10 @@ def test_lockstep_time_starts_when_the_mission_computer_is_heard(processes):
 
 
 def test_a_frame_sent_again_says_what_it_said_the_first_time(processes):
-    """Lockstep determinism: while a frame waits for its answer it is sent again every 10 ms (wall clock),
-    with a heartbeat for a mission computer that restarted.  A command applied during that wait must not
-    show in those resends (their number depends on the machine's load): only in the next frame."""
+    """Lockstep determinism: while a frame waits for its answer it is sent again every 10 ms (wall clock).
+    Their number depends on the machine's load, so a resend must tell nothing the frame did not: no
+    heartbeat beside it (one of the state now, or even of the frame's, told of an arming up to a second
+    before the frame's 1 Hz HEARTBEAT).  A command applied during that wait shows in the next frames only."""
     ports, _ = start_lockstep_sim(processes, 19)
     mc = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports.api_remote}", source_system=1, source_component=191)
 
@@ -210,19 +211,23 @@ def test_a_frame_sent_again_says_what_it_said_the_first_time(processes):
         answer(frame_ms)
         answered.append(frame_ms)
     frame_ms, _ = next_frame()
+    assert frame_ms < 900  # the frames waited on here carry no HEARTBEAT: the next 1 Hz one is at 1 s
     mc.mav.command_long_send(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 21196, 0, 0, 0, 0, 0)  # force
-    # the answer withheld: the frame is sent again until it comes (counted, not timed: a loaded machine
-    # sends fewer in a given wall-clock window; the deadline only bounds a broken simulator)
-    deadline, acks, resent = time.monotonic() + 30, [], []
-    while time.monotonic() < deadline and not (acks and len(resent) >= 5):
+    # the answer withheld: the simulator sends its next frame and then that frame again until the answer
+    # comes (counted, not timed: a loaded machine sends fewer in a given wall-clock window; the deadline
+    # only bounds a broken simulator)
+    deadline, acks, marks, beats = time.monotonic() + 30, [], [], []
+    while time.monotonic() < deadline and not (acks and len(marks) >= 6):
         msg = mc.recv_match(blocking=True, timeout=0.05)
         if msg is not None and msg.get_type() == "COMMAND_ACK":
             acks.append(msg)
+        elif msg is not None and msg.get_type() == "SYSTEM_TIME":
+            marks.append(msg.time_boot_ms)
         elif msg is not None and msg.get_type() == "HEARTBEAT" and msg.get_srcComponent() == 1:
-            resent.append(msg)
+            beats.append(msg)
     assert acks and acks[0].result == mavlink.MAV_RESULT_ACCEPTED  # applied while we wait
-    assert len(resent) >= 5
-    assert all(not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED for m in resent)  # the frame's state: disarmed
+    assert len(marks) >= 6 and set(marks) == {frame_ms + 20}  # one frame, sent again and again
+    assert beats == []  # and nothing beside it that says armed
     answer(frame_ms)
     answered.append(frame_ms)
     armed_seen = False

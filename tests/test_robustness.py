@@ -122,6 +122,23 @@ def test_signed_vehicle_link_accepts_nothing_hostile_and_keeps_its_peer():
         link.close()
 
 
+def test_mission_link_finds_its_autopilot_by_any_of_its_messages():
+    """A restarted mission computer hears what a lockstep simulator waiting for its answer sends: the frame
+    again, with no HEARTBEAT beside it.  A message of its autopilot is enough to find the vehicle; one of
+    another system is not."""
+    link = VehicleLink(29121, target_system=1)
+    try:
+        foreign = mavlink.MAVLink(None, srcSystem=66, srcComponent=1)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as autopilot:
+            autopilot.bind(("127.0.0.1", 0))
+            autopilot.sendto(foreign.system_time_encode(0, 220).pack(foreign), ("127.0.0.1", 29121))
+            assert drain(link) == [] and link.peer is None
+            autopilot.sendto(AUTOPILOT.system_time_encode(0, 220).pack(AUTOPILOT), ("127.0.0.1", 29121))
+            assert [m.get_type() for m in drain(link)] == ["SYSTEM_TIME"] and link.peer == autopilot.getsockname()
+    finally:
+        link.close()
+
+
 def test_mission_link_hears_only_its_autopilot():
     """Without signing: a stranger's heartbeat claiming another system, or ours from another address
     while our autopilot talks, neither becomes the peer nor reaches the vehicle state."""
