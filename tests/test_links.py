@@ -17,6 +17,8 @@ from dotpaint.drawing import Dot, load_drawing  # noqa: E402
 from dotpaint.mavlink_udp import (_parse_with_pymavlink, enable_signing, new_parser, pack_message,  # noqa: E402
                                   parse_datagram)
 from dotpaint.px4 import LinkPorts, Px4Mode  # noqa: E402
+from sim_bridge.main import FRAME_TICKS  # noqa: E402
+from sim_bridge.vehicle import CONTROL_DT_S  # noqa: E402
 from tools import gcs  # noqa: E402
 
 
@@ -226,7 +228,8 @@ def test_a_frame_sent_again_says_what_it_said_the_first_time(processes):
         elif msg is not None and msg.get_type() == "HEARTBEAT" and msg.get_srcComponent() == 1:
             beats.append(msg)
     assert acks and acks[0].result == mavlink.MAV_RESULT_ACCEPTED  # applied while we wait
-    assert len(marks) >= 6 and set(marks) == {frame_ms + 20}  # one frame, sent again and again
+    next_frame_ms = frame_ms + round(FRAME_TICKS * CONTROL_DT_S * 1000)
+    assert len(marks) >= 6 and set(marks) == {next_frame_ms}  # one frame, sent again and again
     assert beats == []  # and nothing beside it that says armed
     answer(frame_ms)
     answered.append(frame_ms)
