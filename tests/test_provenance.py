@@ -1,7 +1,8 @@
 """Provenance: a finished run stays valid across commits that leave its code alone, and only those."""
 import pytest
 
-from tools.provenance import code_tree_sha256, same_code
+from dotpaint.scenario import builtin_path, load_scenario
+from tools.provenance import code_tree_sha256, same_code, scenario_sha256
 
 TESTS_ONLY = "7fa1dce"  # changed tests/ only, over:
 RESULTS_ONLY = "cc9279f"  # results/, README
@@ -27,3 +28,15 @@ def test_a_dirty_tree_or_an_unknown_commit_matches_only_itself():
     assert not same_code(record(RESULTS_ONLY, True, "ab"), record(TESTS_ONLY, True, "ab"))  # a diff is relative to its commit
     assert same_code(record(RESULTS_ONLY, True, "ab"), record(RESULTS_ONLY, True, "ab"))
     assert not same_code(record(RESULTS_ONLY, True, "ab"), record(RESULTS_ONLY))
+
+
+def test_a_scenario_is_its_values_not_the_path_of_its_file(tmp_path):
+    """A campaign resumed from another clone (or a worker on another host) reads the same scenario elsewhere."""
+    text = builtin_path("wall3-m10-0-p10").read_text()
+    for name in ("a", "b"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "wall.toml").write_text(text)
+    a, b = (load_scenario(str(tmp_path / name / "wall.toml")) for name in ("a", "b"))
+    assert a.source != b.source and scenario_sha256(a) == scenario_sha256(b)
+    (tmp_path / "b" / "wall.toml").write_text(text + "\n[battery]\ncapacity_mah = 900.0\n")
+    assert scenario_sha256(load_scenario(str(tmp_path / "b" / "wall.toml"))) != scenario_sha256(a)

@@ -96,8 +96,10 @@ def sha256_of_file(path: str | Path) -> str:
 
 
 def scenario_sha256(scenario: Scenario) -> str:
-    """Hash of the effective scenario (file merged over flat.toml, command-line values applied)."""
-    return hashlib.sha256(json.dumps(asdict(scenario), sort_keys=True, default=str).encode()).hexdigest()
+    """Hash of the effective scenario (file merged over flat.toml, command-line values applied): its values,
+    not where its file was (``source``: another clone or another host's copy is the same scenario)."""
+    values = {k: v for k, v in asdict(scenario).items() if k != "source"}
+    return hashlib.sha256(json.dumps(values, sort_keys=True, default=str).encode()).hexdigest()
 
 
 CODE_KEYS = ("commit", "dirty", "diff_sha256")  # compared by :func:`same_code`
