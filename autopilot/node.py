@@ -83,11 +83,12 @@ class AutopilotNode:
         self.commander.load_mission(mission_exec.legs_from_items(items, self.commander.home_ned))
 
     def status_text(self, severity: int, text: str) -> None:
-        for state in self.links:
-            state.link.send(state.link.mav.statustext_encode(severity, text.encode()[:50]))
+        self.send_all(lambda mav: mav.statustext_encode(severity, text.encode()[:50]))
 
-    def send_all(self, build: Callable[[mavlink.MAVLink], mavlink.MAVLink_message]) -> None:
-        for state in self.links:
+    def send_all(self, build: Callable[[mavlink.MAVLink], mavlink.MAVLink_message],
+                 links: list[LinkState] | None = None) -> None:
+        """``build(mav)`` packed for each of ``links`` (default: every link), in its own sequence."""
+        for state in self.links if links is None else links:
             state.link.send(build(state.link.mav))
 
     def dispatch(self, source: LinkState, msg: mavlink.MAVLink_message) -> None:

@@ -32,6 +32,7 @@ from pathlib import Path
 from pymavlink.dialects.v20 import common as mavlink
 
 MAX_DATAGRAM = 65535
+MAX_DATAGRAMS_PER_READ = 256  # per receive_all call: far above a frame's or a client's burst, so only a flood is split
 SIGNING_EPOCH_S = 1420070400  # 2015-01-01, MAVLink signing timestamps count 10 us from there
 NEW_STREAM_MAX_AGE = 6_000_000  # 1 min in 10 us units: how old a new stream's first timestamp may be
 
@@ -260,14 +261,18 @@ def _parse_with_pymavlink(mav: mavlink.MAVLink, data: bytes) -> list[mavlink.MAV
     return [m for m in messages if m.get_type() != "BAD_DATA"]
 
 
-def receive_all(sock: socket.socket) -> list[tuple[bytes, tuple[str, int]]]:
-    """Every datagram waiting on a non-blocking socket."""
+def receive_all(sock: socket.socket, limit: int = MAX_DATAGRAMS_PER_READ) -> list[tuple[bytes, tuple[str, int]]]:
+    """The datagrams waiting on a non-blocking socket, in order, at most ``limit`` of them: the rest stay
+    queued for the next call.  Unbounded, a flood that refills the socket faster than its reader parses
+    kept the reader here for ever (seen: a lockstep simulator under ``--hostile`` on a loaded machine sent
+    no resend for 3 s, and its mission computer declared the link lost)."""
     datagrams = []
-    while True:
+    while len(datagrams) < limit:
         try:
             datagrams.append(sock.recvfrom(MAX_DATAGRAM))
         except (BlockingIOError, ConnectionRefusedError):
-            return datagrams
+            break
+    return datagrams
 
 
 def new_parser(src_system: int, src_component: int) -> mavlink.MAVLink:

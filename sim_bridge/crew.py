@@ -1,5 +1,7 @@
-"""The ground crew: swaps the battery (and refills the paint) once the drone has sat disarmed on its
-pad for the swap time, and puts it back with a seeded scatter (a new operator placement)."""
+"""The ground crew: swaps the battery (and refills the paint) once the drone has sat disarmed on the floor
+for the swap time, wherever it landed, and puts it back on its pad with a seeded scatter (a new operator
+placement).  Only on the pad, a drone that a battery failsafe landed at the wall was never swapped: the
+run waited for its wall-clock timeout (seen with a 150 mAh pack)."""
 from __future__ import annotations
 
 import math
@@ -25,7 +27,7 @@ class GroundCrew:
 
     def step(self, armed: bool) -> None:
         v = self.vehicle
-        waiting = (not armed and v.battery.remaining_fraction() < SWAP_BELOW_FRACTION and v.on_home_pad()
+        waiting = (not armed and v.battery.remaining_fraction() < SWAP_BELOW_FRACTION and v.on_the_floor()
                    and self.swap_time_s >= 0)
         if not waiting:
             self._idle_since_s = None

@@ -28,6 +28,7 @@ import zenoh
 from autopilot.link import TlogWriter
 from autopilot.node import AutopilotNode
 from autopilot.params import ParamStore
+from autopilot.streams import LinkState
 from autopilot.vision_source import VisionPositionSource
 from dotpaint import bus, frames
 from dotpaint.lifecycle import stop_on_signals
@@ -156,6 +157,9 @@ class SimRunner:
         engaged = self._ack_ms >= 0  # the mission computer has answered before
         resend_s = LOCKSTEP_RESEND_S if engaged else IDLE_RESEND_S
         timeout_s = self.args.lockstep_timeout if engaged else None
+        # engaged, the API link gets the frame as it was and nothing else (see _mark_frame); the other links'
+        # clients (a ground station) hear the vehicle go on. Idle: every link hears what changes
+        heartbeat_links = [s for s in self.node.links if s.link is not self.api] if engaged else None
         waiting_since = last_send = time.monotonic()
         while self._ack_ms < answer_ms and not self.stop:
             if self._api_queue:
@@ -168,19 +172,16 @@ class SimRunner:
                 return
             if now - last_send >= resend_s:
                 self.api.resend_last()
-                # engaged, the API link gets the frame as it was and nothing else (see _mark_frame); the other
-                # links' clients (a ground station) hear the vehicle go on. Idle: say what changes
-                self._send_heartbeat([s for s in self.node.links if s.link is not self.api] if engaged else None)
+                self._send_heartbeat(heartbeat_links)
                 last_send = now
             ready, _, _ = select.select(sockets, [], [], max(0.0, resend_s - (now - last_send)))
             if ready:
                 self._dispatch_link("gcs")
                 self._api_queue.extend(self.api.receive())
 
-    def _send_heartbeat(self, links: list | None = None) -> None:
+    def _send_heartbeat(self, links: list[LinkState] | None = None) -> None:
         """A HEARTBEAT of the vehicle's state now, on ``links`` (default: every link)."""
-        for state in self.node.links if links is None else links:
-            state.link.send(self.node.telemetry.build("HEARTBEAT", state.link.mav))
+        self.node.send_all(lambda mav: self.node.telemetry.build("HEARTBEAT", mav), links)
 
     def wait_for_mission_computer(self) -> None:
         """Lockstep: simulated time starts once the mission computer is heard, so that the first

@@ -177,8 +177,7 @@ class SimVehicle:
         mujoco.mj_forward(self.model, self.data)
         self._pose = self._true_pose()
 
-    def on_home_pad(self, radius_m: float = 1.0) -> bool:
-        """Ground truth, for the simulated ground crew: resting on (or near: the crew walks over)
-        the pad it started on; a drifted landing is still picked up and put back on the pad."""
-        p = self.data.xpos[self._body]
-        return bool(np.linalg.norm(p[:2] - self.origin_w[:2]) < radius_m and p[2] < self.origin_w[2] + 0.05)
+    def on_the_floor(self) -> bool:
+        """Ground truth, for the simulated ground crew: resting at the pad's height, wherever it landed (a
+        drifted landing, or a failsafe landing at the wall: the crew walks over and carries it back)."""
+        return bool(self.data.xpos[self._body][2] < self.origin_w[2] + 0.05)

@@ -8,7 +8,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.link import LinkConfig, UdpLink
-from dotpaint.mavlink_udp import enable_signing
+from dotpaint.mavlink_udp import MAX_DATAGRAMS_PER_READ, bind_udp, enable_signing, receive_all
 from dotpaint.px4 import Px4Mode
 from mission.actions import DEADLINE_S, RESEND_S, Outcome, VehicleActions
 from mission.link import VehicleLink
@@ -158,3 +158,19 @@ def test_mission_link_hears_only_its_autopilot():
             assert drain(link) == [] and link.peer == autopilot.getsockname() and link.ignored == 2
     finally:
         link.close()
+
+
+def test_a_read_takes_a_bounded_batch_in_order_and_leaves_the_rest_queued():
+    """A flood faster than its reader must not keep a loop in one read (its clock stops; resends stop)."""
+    reader = bind_udp("127.0.0.1", 29122, "test reader")
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            for i in range(MAX_DATAGRAMS_PER_READ + 44):
+                s.sendto(i.to_bytes(2, "big"), ("127.0.0.1", 29122))
+        time.sleep(0.2)  # loopback delivery; the counts below do not depend on time
+        first, rest = receive_all(reader), receive_all(reader)
+        got = [int.from_bytes(data, "big") for data, _ in first + rest]
+        assert len(first) == MAX_DATAGRAMS_PER_READ and got == list(range(MAX_DATAGRAMS_PER_READ + 44))
+        assert receive_all(reader) == []
+    finally:
+        reader.close()

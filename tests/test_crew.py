@@ -1,0 +1,38 @@
+"""The ground crew swaps a used pack wherever the drone came down, and puts the drone back on its pad."""
+import numpy as np
+
+from dotpaint.scenario import load_scenario
+from sim_bridge import world
+from sim_bridge.battery import BatteryParams
+from sim_bridge.crew import GroundCrew
+from sim_bridge.vehicle import CONTROL_DT_S, SimVehicle
+
+
+def test_a_drone_landed_away_from_its_pad_is_swapped_and_carried_back():
+    """A battery failsafe lands the drone where it is (at the wall, 1.7 m out): the crew walks over."""
+    flat = load_scenario("flat")
+    vehicle = SimVehicle(world.Placement(0.0, -1.1, 0.0), seed=1, battery=BatteryParams(flat.battery.capacity_mah))
+    said = []
+    crew = GroundCrew(vehicle, swap_time_s=0.5, placement_scatter_m=0.0, rng=np.random.default_rng(1),
+                      status_text=lambda severity, text: said.append(text))
+    vehicle.place_on_pad(1.7, 0.0, 0.0)  # on the floor, 1.7 m from the pad
+    vehicle.battery.set_remaining(0.05)
+    vehicle.write_motors([0.0] * 4)
+    for _ in range(200):  # 0.8 s, disarmed
+        crew.step(armed=False)
+        vehicle.step(CONTROL_DT_S)
+    position, _ = vehicle.true_pose_w()
+    assert vehicle.battery.remaining_fraction() == 1.0 and said == ["Battery swapped, paint refilled"]
+    assert np.linalg.norm(position[:2] - vehicle.origin_w[:2]) < 0.01
+
+
+def test_no_swap_while_armed():
+    flat = load_scenario("flat")
+    vehicle = SimVehicle(world.Placement(0.0, -1.1, 0.0), seed=1, battery=BatteryParams(flat.battery.capacity_mah))
+    crew = GroundCrew(vehicle, swap_time_s=0.1, placement_scatter_m=0.0, rng=np.random.default_rng(1),
+                      status_text=lambda severity, text: None)
+    vehicle.battery.set_remaining(0.05)
+    for _ in range(100):  # 0.4 s
+        crew.step(armed=True)
+        vehicle.step(CONTROL_DT_S)
+    assert vehicle.battery.remaining_fraction() < 0.1
