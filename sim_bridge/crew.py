@@ -1,7 +1,8 @@
-"""The ground crew: swaps the battery (and refills the paint) once the drone has sat disarmed on the floor
-for the swap time, wherever it landed, and puts it back on its pad with a seeded scatter (a new operator
-placement).  Only on the pad, a drone that a battery failsafe landed at the wall was never swapped: the
-run waited for its wall-clock timeout (seen with a 150 mAh pack)."""
+"""The ground crew: swaps the battery (and refills the paint) once the drone has sat disarmed, still and
+upright for the swap time, wherever it came down, and puts it back on its pad with a seeded scatter (a new
+operator placement).  Only on the pad, a drone that a battery failsafe landed near the wall was never
+swapped: the run waited for its wall-clock timeout (seen with a 150 mAh pack, 1.0-1.7 m from the pad).
+A drone tipped over is not swapped (see :meth:`SimVehicle.upright_at_rest`)."""
 from __future__ import annotations
 
 import math
@@ -27,7 +28,7 @@ class GroundCrew:
 
     def step(self, armed: bool) -> None:
         v = self.vehicle
-        waiting = (not armed and v.battery.remaining_fraction() < SWAP_BELOW_FRACTION and v.on_the_floor()
+        waiting = (not armed and v.battery.remaining_fraction() < SWAP_BELOW_FRACTION and v.upright_at_rest()
                    and self.swap_time_s >= 0)
         if not waiting:
             self._idle_since_s = None

@@ -36,3 +36,21 @@ def test_no_swap_while_armed():
         crew.step(armed=True)
         vehicle.step(CONTROL_DT_S)
     assert vehicle.battery.remaining_fraction() < 0.1
+
+
+def test_a_drone_tipped_over_is_left_alone():
+    """Carried back upright, its attitude estimate would stay where the crew's move found it (the IMU does
+    not see a teleport): the crew leaves a drone on its side for the run to report."""
+    flat = load_scenario("flat")
+    vehicle = SimVehicle(world.Placement(0.0, -1.1, 0.0), seed=1, battery=BatteryParams(flat.battery.capacity_mah))
+    crew = GroundCrew(vehicle, swap_time_s=0.2, placement_scatter_m=0.0, rng=np.random.default_rng(1),
+                      status_text=lambda severity, text: None)
+    vehicle.data.qpos[2] += 0.15  # lifted, and on its side: it falls and lies there
+    vehicle.data.qpos[3:7] = [np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0]
+    vehicle.battery.set_remaining(0.05)
+    vehicle.write_motors([0.0] * 4)
+    for _ in range(500):  # 2 s
+        crew.step(armed=False)
+        vehicle.step(CONTROL_DT_S)
+    _, r_w_flu = vehicle.true_pose_w()
+    assert abs(r_w_flu[2, 2]) < 0.5 and vehicle.battery.remaining_fraction() < 0.1
