@@ -99,8 +99,13 @@ def global_position_int(mav: mavlink.MAVLink, pose: PoseSample, cmd: Commander) 
     lat, lon, alt = frames.ned_to_global(p)
     heading = int(math.degrees(frames.yaw_of_rotmat(pose.r_ned_from_frd)) % 360 * 100)
     return mav.global_position_int_encode(pose.time_us // 1000, int(lat * 1e7), int(lon * 1e7), int(alt * 1000),
-                                          int((cmd.home_ned[2] - p[2]) * 1000), int(v[0] * 100), int(v[1] * 100),
-                                          int(v[2] * 100), heading)
+                                          int((cmd.home_ned[2] - p[2]) * 1000), *(_int16(c * 100) for c in v), heading)
+
+
+def _int16(x: float) -> int:
+    """Saturated to the field (cm/s in GLOBAL_POSITION_INT): a runaway estimate once stopped the simulator
+    with a struct.error while packing (an estimate beyond 327 m/s, seen after a tipped drone armed)."""
+    return max(-32768, min(32767, int(x)))
 
 
 def system_time(mav: mavlink.MAVLink, time_us: int) -> mavlink.MAVLink_message:

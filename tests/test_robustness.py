@@ -2,13 +2,17 @@
 import os
 import socket
 import time
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot import telemetry
+from autopilot.hal import PoseSample
 from autopilot.link import LinkConfig, UdpLink
-from dotpaint.mavlink_udp import MAX_DATAGRAMS_PER_READ, bind_udp, enable_signing, receive_all
+from dotpaint.mavlink_udp import (MAX_DATAGRAMS_PER_READ, bind_udp, enable_signing, pack_message, parse_datagram,
+                                  receive_all)
 from dotpaint.px4 import Px4Mode
 from mission.actions import DEADLINE_S, RESEND_S, Outcome, VehicleActions
 from mission.link import VehicleLink
@@ -174,3 +178,12 @@ def test_a_read_takes_a_bounded_batch_in_order_and_leaves_the_rest_queued():
         assert receive_all(reader) == []
     finally:
         reader.close()
+
+
+def test_a_runaway_estimate_is_streamed_saturated_not_a_crash():
+    """GLOBAL_POSITION_INT carries cm/s in int16: an estimate beyond 327 m/s must not stop the vehicle."""
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    pose = PoseSample(1_000_000, np.array([3037.0, -82.0, -1364.0]), np.array([400.0, -500.0, 28.5]), np.eye(3))
+    msg = telemetry.global_position_int(mav, pose, SimpleNamespace(home_ned=np.zeros(3)))
+    (parsed,) = parse_datagram(mavlink.MAVLink(None), pack_message(mav, msg))
+    assert (parsed.vx, parsed.vy, parsed.vz) == (32767, -32768, 2850)
