@@ -1,5 +1,6 @@
 """Commands resolved by the vehicle's state, and links that strangers cannot steer (real sockets)."""
 import os
+import select
 import socket
 import time
 from types import SimpleNamespace
@@ -97,11 +98,12 @@ def send_all(port: int, datagrams) -> None:
             s.sendto(d, ("127.0.0.1", port))
 
 
-def drain(link, until_s: float = 0.2) -> list:
-    got, deadline = [], time.monotonic() + until_s
-    while time.monotonic() < deadline:
+def drain(link, quiet_s: float = 0.05) -> list:
+    """Everything the link accepts of what was sent: read until its socket stays empty for ``quiet_s`` (a
+    read takes a bounded batch, so a flood takes several; a time window would cut a loaded machine short)."""
+    got = []
+    while select.select([link.sock], [], [], quiet_s)[0]:
         got += link.receive()
-        time.sleep(0.01)
     return got
 
 
