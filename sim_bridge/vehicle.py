@@ -184,5 +184,5 @@ class SimVehicle:
         tipped against the wall (seen after a failsafe landing there: 90 deg of pitch, 12 cm up): carried
         back, it lands on its pad with an attitude estimate 90 deg off (a crew's move is not seen by the
         IMU) and would arm so (seen: it flipped at take-off)."""
-        still = np.linalg.norm(self.data.qvel[:3]) < AT_REST_M_S and np.linalg.norm(self.data.qvel[3:6]) < AT_REST_RAD_S
+        still = np.linalg.norm(self._velocity_w) < AT_REST_M_S and np.linalg.norm(self.data.qvel[3:6]) < AT_REST_RAD_S
         return bool(still and self._r_w_flu[2, 2] > UPRIGHT_COS)

@@ -8,16 +8,22 @@ from sim_bridge.crew import GroundCrew
 from sim_bridge.vehicle import CONTROL_DT_S, SimVehicle
 
 
-def test_a_drone_landed_away_from_its_pad_is_swapped_and_carried_back():
-    """A battery failsafe lands the drone where it is (at the wall, 1.7 m out): the crew walks over."""
+def vehicle_and_crew(swap_time_s: float, said: list | None = None) -> tuple[SimVehicle, GroundCrew]:
+    """A drone on its pad with a used pack (5 %), motors off, and a crew that puts it back exactly."""
     flat = load_scenario("flat")
     vehicle = SimVehicle(world.Placement(0.0, -1.1, 0.0), seed=1, battery=BatteryParams(flat.battery.capacity_mah))
-    said = []
-    crew = GroundCrew(vehicle, swap_time_s=0.5, placement_scatter_m=0.0, rng=np.random.default_rng(1),
-                      status_text=lambda severity, text: said.append(text))
-    vehicle.place_on_pad(1.7, 0.0, 0.0)  # on the floor, 1.7 m from the pad
+    crew = GroundCrew(vehicle, swap_time_s=swap_time_s, placement_scatter_m=0.0, rng=np.random.default_rng(1),
+                      status_text=lambda severity, text: said.append(text) if said is not None else None)
     vehicle.battery.set_remaining(0.05)
     vehicle.write_motors([0.0] * 4)
+    return vehicle, crew
+
+
+def test_a_drone_landed_away_from_its_pad_is_swapped_and_carried_back():
+    """A battery failsafe lands the drone where it is (at the wall, 1.7 m out): the crew walks over."""
+    said = []
+    vehicle, crew = vehicle_and_crew(0.5, said)
+    vehicle.place_on_pad(1.7, 0.0, 0.0)  # on the floor, 1.7 m from the pad
     for _ in range(200):  # 0.8 s, disarmed
         crew.step(armed=False)
         vehicle.step(CONTROL_DT_S)
@@ -27,11 +33,7 @@ def test_a_drone_landed_away_from_its_pad_is_swapped_and_carried_back():
 
 
 def test_no_swap_while_armed():
-    flat = load_scenario("flat")
-    vehicle = SimVehicle(world.Placement(0.0, -1.1, 0.0), seed=1, battery=BatteryParams(flat.battery.capacity_mah))
-    crew = GroundCrew(vehicle, swap_time_s=0.1, placement_scatter_m=0.0, rng=np.random.default_rng(1),
-                      status_text=lambda severity, text: None)
-    vehicle.battery.set_remaining(0.05)
+    vehicle, crew = vehicle_and_crew(0.1)
     for _ in range(100):  # 0.4 s
         crew.step(armed=True)
         vehicle.step(CONTROL_DT_S)
@@ -41,14 +43,9 @@ def test_no_swap_while_armed():
 def test_a_drone_tipped_over_is_left_alone():
     """Carried back upright, its attitude estimate would stay where the crew's move found it (the IMU does
     not see a teleport): the crew leaves a drone on its side for the run to report."""
-    flat = load_scenario("flat")
-    vehicle = SimVehicle(world.Placement(0.0, -1.1, 0.0), seed=1, battery=BatteryParams(flat.battery.capacity_mah))
-    crew = GroundCrew(vehicle, swap_time_s=0.2, placement_scatter_m=0.0, rng=np.random.default_rng(1),
-                      status_text=lambda severity, text: None)
+    vehicle, crew = vehicle_and_crew(0.2)
     vehicle.data.qpos[2] += 0.15  # lifted, and on its side: it falls and lies there
     vehicle.data.qpos[3:7] = [np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0]
-    vehicle.battery.set_remaining(0.05)
-    vehicle.write_motors([0.0] * 4)
     for _ in range(500):  # 2 s
         crew.step(armed=False)
         vehicle.step(CONTROL_DT_S)
