@@ -18,6 +18,7 @@ from dotpaint import frames
 from dotpaint.px4 import Px4Mode
 
 ACCEPTED, DENIED = mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED
+NOT_NOW = mavlink.MAV_RESULT_TEMPORARILY_REJECTED  # a refusal that clears by itself: ask again
 
 OFFBOARD_STREAM_MIN_AGE_S = 0.5  # PX4 wants > 2 Hz before switching
 LANDED_ALT_M = 0.3
@@ -69,7 +70,10 @@ class Commander:
         events, self.mission_events = self.mission_events, []
         return events
 
-    def arm(self, now_s: float, arm: bool, force: bool, battery_fraction: float) -> int:
+    def arm(self, now_s: float, arm: bool, force: bool, battery_fraction: float, tilt_aligned: bool) -> int:
+        """``tilt_aligned``: the attitude estimate agrees with the accelerometer (always, on a pose
+        source that is the truth); until it does, arming is refused for now, as PX4's preflight
+        check of its estimator."""
         if arm:
             if self.armed:
                 return ACCEPTED
@@ -82,6 +86,9 @@ class Commander:
             if self._pose is None or not self._pose.valid:
                 self.status_text(4, "Arming denied: no valid position")
                 return DENIED
+            if not tilt_aligned and not force:
+                self.status_text(4, "Arming denied: attitude not aligned")
+                return NOT_NOW
             self.armed = True
             self.home_ned = self._pose.position_ned_m.copy()
             self.home_yaw_rad = self._yaw(self._pose)

@@ -169,7 +169,9 @@ class AutopilotNode:
     def _execute(self, source: LinkState, cmd: int, p: list[float], now_s: float) -> int:
         c = self.commander
         if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
-            result = c.arm(now_s, p[0] > 0.5, int(p[1]) == FORCE_MAGIC, self.hal.read_battery().remaining_fraction)
+            aligned = self.vision is None or self.vision.tilt_aligned(self.hal.time_us())
+            result = c.arm(now_s, p[0] > 0.5, int(p[1]) == FORCE_MAGIC, self.hal.read_battery().remaining_fraction,
+                           aligned)
         elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
             result = c.takeoff(now_s)
         elif cmd == mavlink.MAV_CMD_NAV_LAND:
@@ -223,7 +225,7 @@ class AutopilotNode:
         self._last_tick_us = now_us
         imu = self.hal.read_imu()
         if self.vision is not None:
-            self.vision.on_imu(imu)
+            self.vision.on_imu(imu, disarmed=not self.commander.armed)
             self.pose = self.vision.pose(now_us * 1e-6)
         else:
             self.pose = self.hal.read_pose()

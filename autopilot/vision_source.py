@@ -6,6 +6,15 @@ latest one, extrapolated to now; attitude from a complementary filter on
 the IMU (gyro integration, roll/pitch from the accelerometer when it sees
 only gravity, yaw from the vision heading).  No vision for ``timeout_s``
 (PX4: ~0.4 s) makes the position invalid.
+
+On the ground and disarmed, the tilt is checked against the accelerometer: a
+still vehicle whose estimate is more than ``ALIGNED_TILT_RAD`` off is realigned
+at once from the accelerometer (EKF2's tilt alignment; the filter alone needs
+~10 s from 90 deg, and winds its gyro bias up meanwhile), and the commander
+refuses to arm until the tilt is known to be within that bound
+(:meth:`VisionPositionSource.tilt_aligned`).  Seen: a drone tipped against the
+wall, put back on its pad by the crew (a move the IMU never saw), armed with
+its estimate 73 deg off and flipped at take-off.
 """
 from __future__ import annotations
 
@@ -21,6 +30,11 @@ from dotpaint import frames
 
 Rows = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
 IDENTITY: Rows = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+ALIGNED_TILT_RAD = math.radians(5.0)  # estimated up vs the accelerometer's, disarmed: beyond it, realign
+STILL_RADPS = 0.05  # gyro magnitude of a vehicle at rest (its noise and turn-on bias are ~0.01)
+AT_REST_ACCEL_MPS2 = 0.5  # |specific force| - g of a vehicle at rest: wider than the filter's gate (a biased
+# accelerometer can sit outside that one for good, and arming must not wait on it)
+TILT_CHECK_MAX_AGE_S = 0.5  # a tilt check older than this (no sample of only gravity since) is unknown
 
 
 class VisionPositionSource:
@@ -43,6 +57,7 @@ class VisionPositionSource:
         self._vision_yaw: float | None = None
         self._last_imu_us: int | None = None
         self._steps = 0
+        self._tilt_checked_us: int | None = None  # the last still, disarmed sample that confirmed the tilt
 
     def on_vision(self, receive_time_s: float, position_ned: np.ndarray, velocity_ned: np.ndarray,
                   yaw_rad: float) -> None:
@@ -55,7 +70,9 @@ class VisionPositionSource:
             roll, pitch, _ = frames.euler_zyx_of_rotmat(self._r)
             self._r = _rows(frames.rotmat_of_euler_zyx(roll, pitch, yaw_rad))
 
-    def on_imu(self, imu: ImuSample) -> None:
+    def on_imu(self, imu: ImuSample, disarmed: bool = False) -> None:
+        """One IMU sample; ``disarmed``: on the ground, where a still vehicle's tilt is checked (and
+        realigned if it is off)."""
         if self._last_imu_us is None:
             self._last_imu_us = imu.time_us
             return
@@ -69,6 +86,9 @@ class VisionPositionSource:
         wx, wy, wz = gx - bias[0], gy - bias[1], gz - bias[2]
         fx, fy, fz = imu.accel_frd_mps2.tolist()
         norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+        if (disarmed and gx * gx + gy * gy + gz * gz < STILL_RADPS ** 2
+                and abs(norm - STANDARD_GRAVITY_MPS2) < AT_REST_ACCEL_MPS2 and self._realigned(imu, norm)):
+            r = self._r  # aligned on this very sample (the correction below then finds nothing left)
         if abs(norm - STANDARD_GRAVITY_MPS2) < self.gate:  # only gravity: a tilt reference
             ux, uy, uz = fx / norm, fy / norm, fz / norm  # at rest the specific force points up
             px, py, pz = -r[2][0], -r[2][1], -r[2][2]  # "up" predicted in the body: R^T (0, 0, -1)
@@ -85,6 +105,23 @@ class VisionPositionSource:
         if self._steps % 50 == 0:
             r = _orthonormal(r)  # rounding creeps in slowly: an SVD now and then is enough
         self._r = r
+
+    def _realigned(self, imu: ImuSample, norm: float) -> bool:
+        """A still, disarmed vehicle: its estimated tilt is confirmed (False), or, more than
+        ALIGNED_TILT_RAD off, reset from the accelerometer keeping the heading (True)."""
+        self._tilt_checked_us = imu.time_us
+        up_measured = imu.accel_frd_mps2 / norm  # at rest the specific force points up
+        up_estimated = -np.array(self._r[2])  # R^T (0, 0, -1)
+        if float(up_measured @ up_estimated) >= math.cos(ALIGNED_TILT_RAD):
+            return False
+        roll, pitch = frames.roll_pitch_of_specific_force_frd(tuple(imu.accel_frd_mps2.tolist()))
+        yaw = self._vision_yaw if self._vision_yaw is not None else frames.yaw_of_rotmat(self._r)
+        self._r = _rows(frames.rotmat_of_euler_zyx(roll, pitch, yaw))
+        return True
+
+    def tilt_aligned(self, now_us: int) -> bool:
+        """The commander's arming check: the tilt was confirmed by a still, disarmed sample lately."""
+        return self._tilt_checked_us is not None and now_us - self._tilt_checked_us <= TILT_CHECK_MAX_AGE_S * 1e6
 
     def pose(self, now_s: float) -> PoseSample:
         age = now_s - self._vision_time_s

@@ -150,6 +150,13 @@ def euler_zyx_of_rotmat(r: np.ndarray) -> tuple[float, float, float]:
     return roll, pitch, yaw
 
 
+def roll_pitch_of_specific_force_frd(f_frd: tuple[float, float, float]) -> tuple[float, float]:
+    """(roll, pitch) in radians of a body at rest, from its accelerometer (FRD): at rest the specific
+    force is R^T (0, 0, -g), i.e. (g sin(pitch), -g sin(roll) cos(pitch), -g cos(roll) cos(pitch))."""
+    fx, fy, fz = f_frd
+    return math.atan2(-fy, -fz), math.atan2(fx, math.hypot(fy, fz))
+
+
 def rotmat_of_euler_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """The rotation of (roll, pitch, yaw), aerospace ZYX order: the inverse of :func:`euler_zyx_of_rotmat`."""
     cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)

@@ -7,7 +7,9 @@ safe to repeat blindly); a missing COMMAND_ACK is *unknown*: the command is sent
 again (confirmation + 1, as MAVSDK) until the goal state is seen or the deadline
 passes, in vehicle time; a refusal counts only if the first HEARTBEAT after it
 still shows the goal unmet (a take-off refused because the vehicle is already
-climbing is a take-off done).
+climbing is a take-off done).  TEMPORARILY_REJECTED means "not now" (an arming
+refused while the attitude estimate settles): the command is asked again at
+each resend until the deadline, and reported as refused only then.
 """
 from __future__ import annotations
 
@@ -45,6 +47,7 @@ class Action:
     attempts: int = 1
     refusal: int | None = None  # MAV_RESULT of a refusal, resolved at the next heartbeat
     refusal_heartbeats: int = 0  # heartbeats seen when the refusal arrived
+    rejected_for_now: bool = False  # TEMPORARILY_REJECTED: asked again until the deadline
     outcome: Outcome = Outcome.PENDING
 
     def describe(self) -> str:
@@ -109,6 +112,8 @@ class VehicleActions:
             return
         if a.goal is None:
             a.outcome = Outcome.DONE
+        elif msg.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED:
+            a.rejected_for_now = True
         elif msg.result != mavlink.MAV_RESULT_ACCEPTED and a.refusal is None:
             a.refusal = msg.result
             a.refusal_heartbeats = self.vehicle.heartbeats
@@ -123,7 +128,12 @@ class VehicleActions:
             if self.vehicle.heartbeats > a.refusal_heartbeats:
                 a.outcome = Outcome.REFUSED  # a fresh heartbeat still shows the goal unmet
         elif now_s - a.started_s > DEADLINE_S:
-            a.outcome = Outcome.DONE if a.goal is None else Outcome.NO_ANSWER
+            if a.goal is None:
+                a.outcome = Outcome.DONE
+            elif a.rejected_for_now:
+                a.outcome, a.refusal = Outcome.REFUSED, mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+            else:
+                a.outcome = Outcome.NO_ANSWER
         elif now_s - a.sent_s >= RESEND_S:
             a.attempts += 1
             a.sent_s = now_s

@@ -1,8 +1,9 @@
-"""The ground crew: swaps the battery (and refills the paint) once the drone has sat disarmed, still and
-upright for the swap time, wherever it came down, and puts it back on its pad with a seeded scatter (a new
+"""The ground crew: swaps the battery (and refills the paint) once the drone has sat disarmed and still for
+the swap time, wherever it came down, and puts it back upright on its pad with a seeded scatter (a new
 operator placement).  Only on the pad, a drone that a battery failsafe landed near the wall was never
 swapped: the run waited for its wall-clock timeout (seen with a 150 mAh pack, 1.0-1.7 m from the pad).
-A drone tipped over is not swapped (see :meth:`SimVehicle.upright_at_rest`)."""
+A drone tipped over is swapped too: the crew's move is not seen by the IMU, and the autopilot realigns
+its attitude estimate on the pad before it lets itself be armed (autopilot/vision_source.py)."""
 from __future__ import annotations
 
 import math
@@ -28,7 +29,7 @@ class GroundCrew:
 
     def step(self, armed: bool) -> None:
         v = self.vehicle
-        waiting = (not armed and v.battery.remaining_fraction() < SWAP_BELOW_FRACTION and v.upright_at_rest()
+        waiting = (not armed and v.battery.remaining_fraction() < SWAP_BELOW_FRACTION and v.at_rest()
                    and self.swap_time_s >= 0)
         if not waiting:
             self._idle_since_s = None

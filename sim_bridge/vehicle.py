@@ -19,7 +19,6 @@ from sim_bridge.sensors import ImuModel, ImuNoise
 ROTOR_DRAG_NS_PER_M = 0.12  # linear rotor drag, N per m/s
 CONTROL_DT_S = 0.004  # the autopilot's period: what step() is called with
 AT_REST_M_S, AT_REST_RAD_S = 0.02, 0.05  # below these the drone lies still (a disarmed one falls faster)
-UPRIGHT_COS = math.cos(math.radians(20.0))  # body z within 20 deg of up: standing on its legs
 
 
 class SimVehicle:
@@ -179,10 +178,7 @@ class SimVehicle:
         mujoco.mj_forward(self.model, self.data)
         self._pose = self._true_pose()
 
-    def upright_at_rest(self) -> bool:
-        """Ground truth, for the simulated ground crew: still and upright, wherever it came down.  Not a drone
-        tipped against the wall (seen after a failsafe landing there: 90 deg of pitch, 12 cm up): carried
-        back, it lands on its pad with an attitude estimate 90 deg off (a crew's move is not seen by the
-        IMU) and would arm so (seen: it flipped at take-off)."""
-        still = np.linalg.norm(self._velocity_w) < AT_REST_M_S and np.linalg.norm(self.data.qvel[3:6]) < AT_REST_RAD_S
-        return bool(still and self._r_w_flu[2, 2] > UPRIGHT_COS)
+    def at_rest(self) -> bool:
+        """Ground truth, for the simulated ground crew: lying still, wherever it came down and however (on its
+        legs, or tipped against the wall after a failsafe landing there)."""
+        return bool(np.linalg.norm(self._velocity_w) < AT_REST_M_S and np.linalg.norm(self.data.qvel[3:6]) < AT_REST_RAD_S)

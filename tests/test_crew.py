@@ -40,14 +40,15 @@ def test_no_swap_while_armed():
     assert vehicle.battery.remaining_fraction() < 0.1
 
 
-def test_a_drone_tipped_over_is_left_alone():
-    """Carried back upright, its attitude estimate would stay where the crew's move found it (the IMU does
-    not see a teleport): the crew leaves a drone on its side for the run to report."""
+def test_a_drone_tipped_over_is_swapped_and_put_back_on_its_legs():
+    """A failsafe landing at the wall can leave the drone on its side: the crew swaps it too, and puts it
+    back upright (the autopilot realigns its attitude estimate before arming: test_vision_source)."""
     vehicle, crew = vehicle_and_crew(0.2)
     vehicle.data.qpos[2] += 0.15  # lifted, and on its side: it falls and lies there
     vehicle.data.qpos[3:7] = [np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0]
     for _ in range(500):  # 2 s
         crew.step(armed=False)
         vehicle.step(CONTROL_DT_S)
-    _, r_w_flu = vehicle.true_pose_w()
-    assert abs(r_w_flu[2, 2]) < 0.5 and vehicle.battery.remaining_fraction() < 0.1
+    position, r_w_flu = vehicle.true_pose_w()
+    assert vehicle.battery.remaining_fraction() == 1.0 and r_w_flu[2, 2] > 0.999
+    assert np.linalg.norm(position[:2] - vehicle.origin_w[:2]) < 0.01

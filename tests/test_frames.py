@@ -56,3 +56,11 @@ def test_euler_of_pure_yaw():
     roll, pitch, yaw = frames.euler_zyx_of_rotmat(frames.rot_z(0.4))
     assert (roll, pitch) == pytest.approx((0.0, 0.0))
     assert yaw == pytest.approx(0.4)
+
+
+def test_roll_and_pitch_of_a_body_at_rest_from_its_accelerometer():
+    for _ in range(20):
+        roll, pitch, yaw = RNG.uniform(-3.0, 3.0), RNG.uniform(-1.5, 1.5), RNG.uniform(-3.0, 3.0)
+        r_ned_from_frd = frames.rotmat_of_euler_zyx(roll, pitch, yaw)
+        f_frd = r_ned_from_frd.T @ np.array([0.0, 0.0, -frames.STANDARD_GRAVITY_MPS2])  # at rest
+        assert frames.roll_pitch_of_specific_force_frd(tuple(f_frd)) == pytest.approx((roll, pitch), abs=1e-9)

@@ -74,6 +74,31 @@ def test_a_real_refusal_is_reported_after_a_fresh_heartbeat(actions):
     assert a.outcome("arming") == Outcome.REFUSED and "MAV_RESULT_DENIED" in a.current.describe()
 
 
+def test_not_now_is_asked_again_until_the_deadline(actions):
+    """TEMPORARILY_REJECTED (an autopilot whose attitude estimate is settling): the arming is sent again at
+    every resend; it is done once the vehicle shows armed, and refused only at the deadline."""
+    a, v, sent = actions
+    a.arm(0.0)
+    not_now = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+    a.handle_ack(ack(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, not_now))
+    heartbeat(v, False, Px4Mode.LOITER)  # a fresh heartbeat still disarmed: not a refusal
+    a.poll(RESEND_S)
+    assert a.current.outcome == Outcome.PENDING and len(sent) == 2
+    heartbeat(v, True, Px4Mode.LOITER)
+    a.poll(RESEND_S + 0.1)
+    assert a.outcome("arming") == Outcome.DONE
+    a.arm(10.0)  # (already armed: done at once)
+    heartbeat(v, False, Px4Mode.LOITER)
+    a.arm(20.0)
+    t = 20.0
+    while a.current.outcome == Outcome.PENDING:
+        a.handle_ack(ack(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, not_now))
+        t += 0.02
+        a.poll(t)
+    assert a.current.outcome == Outcome.REFUSED and t == pytest.approx(20.0 + DEADLINE_S, abs=0.05)
+    assert "MAV_RESULT_TEMPORARILY_REJECTED" in a.current.describe()
+
+
 def test_silence_is_bounded_in_vehicle_time(actions):
     a, v, sent = actions
     a.offboard(0.0)
