@@ -34,7 +34,7 @@ def _held_instance_pid() -> int | None:
 def test_campaign_on_a_local_cluster_survives_a_killed_worker(tmp_path):
     out = tmp_path / "campaign"
     proc = subprocess.Popen([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "10",
-                             "--cases", "paper+gt", "none+gt", "--drawing", str(FIXTURES / "short_drawing.csv"), "--ideal",
+                             "--cases", "paper+gt", "none+gt", "--drawing", str(FIXTURES / "three_dots.csv"), "--ideal",
                              "--jobs", "2", "--first-instance", str(FIRST_INSTANCE), "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     killed = None
@@ -56,9 +56,9 @@ def test_campaign_on_a_local_cluster_survives_a_killed_worker(tmp_path):
                                                      "results.json", "table1.md"]
     for r in results:  # every run folder complete, made by the code of this tree
         report = json.loads((out / f"g{r['row']}_{r['case'].replace('+', '_')}_s1" / "report.json").read_text())
-        assert report["phase"] == "complete" and report["dots_painted"] == 13
+        assert report["phase"] == "complete" and report["dots_painted"] == 4
     rerun = subprocess.run([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "10",
-                            "--cases", "paper+gt", "none+gt", "--drawing", str(FIXTURES / "short_drawing.csv"), "--ideal",
+                            "--cases", "paper+gt", "none+gt", "--drawing", str(FIXTURES / "three_dots.csv"), "--ideal",
                             "--first-instance", str(FIRST_INSTANCE), "--out", str(out)],
                            capture_output=True, text=True, timeout=60)
     assert rerun.returncode == 0 and "2 runs already done" in rerun.stdout and "0 to run" in rerun.stdout

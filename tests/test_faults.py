@@ -35,10 +35,11 @@ def assert_exactly_once(out, report):
     assert sorted(painted) == list(range(len(rows))) and set(painted.values()) == {1}
 
 
-@pytest.mark.parametrize("seed,loss", [(1, 0.1), (2, 0.3)])  # moderate and heavy loss (more seeds: no new behaviour)
-def test_lossy_duplicating_api_link(tmp_path, loss, seed):
-    instance = 160 + seed + (3 if loss > 0.2 else 0)
-    proc, report = fault_run(tmp_path, instance, "--drawing", THREE, "--seed", str(seed), "--api-loss", str(loss),
+def test_lossy_duplicating_api_link(tmp_path):
+    """Heavy loss (30 %) and duplicates both ways: a moderate loss (10 %, once a second case) adds no
+    behaviour, only a mission."""
+    loss = 0.3
+    proc, report = fault_run(tmp_path, 165, "--drawing", THREE, "--seed", "2", "--api-loss", str(loss),
                              "--api-dup", "0.02")
     assert proc.returncode == 0, proc.stderr
     assert_exactly_once(tmp_path, report)
@@ -89,8 +90,9 @@ def test_killed_simulator_is_named_and_the_mission_computer_notices(tmp_path):
 def test_hostile_frames_at_every_port_change_nothing(tmp_path):
     """20,000 garbage, torn, forged-signature and foreign frames at each MAVLink port (arm, disarm,
     land, mode changes, parameter sets, mission uploads, setpoints; the flood's 4,000 kinds five times each)
-    while a signed mission flies."""
-    proc, report = fault_run(tmp_path, 176, "--drawing", SHORT, "--hostile", "20000")
+    while a signed mission uploads and takes off: the flood lasts 4 s from the upload's start, so a longer
+    drawing (the 13 dots of SHORT until 60bc1f7) only flies longer after it."""
+    proc, report = fault_run(tmp_path, 176, "--drawing", THREE, "--hostile", "20000")
     assert proc.returncode == 0, proc.stderr
     assert report["signed"] and report["faults"]["hostile_sent"] == 4 * 20_000
     assert_exactly_once(tmp_path, report)

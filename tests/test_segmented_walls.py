@@ -63,8 +63,9 @@ def test_fresco_unrolls_the_drawing_on_the_surface(tmp_path):
 
 
 def test_paper_and_none_on_a_segmented_wall(tmp_path):
+    """paper models the wall it touched; none (three dots are enough to show it) has no model."""
     paper, none = run_all((tmp_path / "paper", "wall3-p10-0-p10", "paper", 45),
-                          (tmp_path / "none", "wall3-p10-0-p10", "none", 46))
+                          (tmp_path / "none", "wall3-p10-0-p10", "none", 46, "--drawing", str(FIXTURES / "three_dots.csv")))
     assert paper["wall_model"]["segments_estimated"] >= 2
     assert (tmp_path / "paper" / "wall_model.json").exists()
     assert none["wall_model"] is None and not (tmp_path / "none" / "wall_model.json").exists()
