@@ -9,8 +9,10 @@ only gravity, yaw from the vision heading).  No vision for ``timeout_s``
 
 On the ground and disarmed, the tilt is checked against the accelerometer: a
 still vehicle whose estimate is more than ``ALIGNED_TILT_RAD`` off is realigned
-at once from the accelerometer (EKF2's tilt alignment; the filter alone needs
-~10 s from 90 deg, and winds its gyro bias up meanwhile), and the commander
+at once from the accelerometer (EKF2's tilt alignment; from 90 deg the filter
+alone, at rest, is within 5 deg after ~6 s, but has wound its gyro bias up to
+0.16 rad/s meanwhile, which carries it back out to 19 deg: within 5 deg for good
+after ~20 s, test_vision_source's case in a loop), and the commander
 refuses to arm until the tilt is known to be within that bound
 (:meth:`VisionPositionSource.tilt_aligned`).  Seen: a drone tipped against the
 wall, put back on its pad by the crew (a move the IMU never saw), armed with
@@ -34,7 +36,7 @@ ALIGNED_TILT_RAD = math.radians(5.0)  # estimated up vs the accelerometer's, dis
 STILL_RADPS = 0.05  # gyro magnitude of a vehicle at rest (its noise and turn-on bias are ~0.01)
 AT_REST_ACCEL_MPS2 = 0.5  # |specific force| - g of a vehicle at rest: wider than the filter's gate (a biased
 # accelerometer can sit outside that one for good, and arming must not wait on it)
-TILT_CHECK_MAX_AGE_S = 0.5  # a tilt check older than this (no sample of only gravity since) is unknown
+TILT_CHECK_MAX_AGE_S = 0.5  # a tilt check older than this (no still, disarmed sample since) is unknown
 
 
 class VisionPositionSource:
