@@ -1,12 +1,29 @@
 """Process lifecycle shared by the long-running commands."""
 from __future__ import annotations
 
+import ctypes
+import os
 import signal
+import sys
+
+# set by a launcher (``dotpaint run``) in its children's environment: its pid, which they die with
+LAUNCHER_PID_ENV = "DOTPAINT_LAUNCHER_PID"
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 def stop_on_signals(target) -> None:
-    """SIGTERM and SIGINT set ``target.stop``: loops end, sockets and zenoh sessions close."""
+    """SIGTERM and SIGINT set ``target.stop``: loops end, sockets and zenoh sessions close.
+
+    Started by a launcher (:data:`LAUNCHER_PID_ENV`), the process also gets SIGTERM when the launcher dies,
+    however it dies: a campaign worker killed in a run took ``dotpaint run`` with it, and its simulator and
+    mission computer went on idling, orphaned, holding the instance's ports (seen 2 h later)."""
     def stop(_signum, _frame):
         target.stop = True
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
+    launcher = os.environ.get(LAUNCHER_PID_ENV)
+    if launcher is None or not sys.platform.startswith("linux"):
+        return
+    ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    if os.getppid() != int(launcher):  # it died before the line above
+        target.stop = True

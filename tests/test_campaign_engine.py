@@ -9,13 +9,14 @@ import sys
 import time
 
 from conftest import FIXTURES
+from dotpaint.ports import check_free, instance_ports
 from tools.instances import LOCK_DIR
 
 FIRST_INSTANCE = 190  # this test's instances: 190 and up
 
 
-def _held_instance_pid() -> int | None:
-    """The pid holding one of this test's instances (a worker running a run), if any."""
+def _held_instance() -> tuple[int, int] | None:
+    """(pid, instance) of a worker holding one of this test's instances (running a run there), if any."""
     for instance in range(FIRST_INSTANCE, FIRST_INSTANCE + 4):
         path = LOCK_DIR / f"{instance}.lock"
         if not path.exists():
@@ -27,7 +28,7 @@ def _held_instance_pid() -> int | None:
             except BlockingIOError:
                 text = f.read().strip()
                 if text:
-                    return int(text)
+                    return int(text), instance
     return None
 
 
@@ -40,14 +41,16 @@ def test_campaign_on_a_local_cluster_survives_a_killed_worker(tmp_path):
     killed = None
     deadline = time.monotonic() + 60
     while killed is None and time.monotonic() < deadline and proc.poll() is None:
-        killed = _held_instance_pid()
+        killed = _held_instance()
         if killed is None:
             time.sleep(0.2)
     assert killed is not None, "no worker ever held an instance"
     time.sleep(1.0)  # well into its run
-    os.kill(killed, signal.SIGKILL)
+    os.kill(killed[0], signal.SIGKILL)
     output, _ = proc.communicate(timeout=240)
     assert proc.returncode == 0, output
+    # the killed run's simulator and mission computer died with it: its instance's ports are free again
+    check_free(list(instance_ports(killed[1]).values()), killed[1])
     results = json.loads((out / "results.json").read_text())
     assert len(results) == 2 and all(r["exit"] == 0 and r["exactly_once"] for r in results), output
     assert sorted((r["row"], r["case"]) for r in results) == [("+10", "none+gt"), ("+10", "paper+gt")]

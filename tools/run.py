@@ -40,6 +40,7 @@ import zenoh
 from dotpaint import bus
 from dotpaint.checks import InputError, check_drawing, check_option, check_output_folder
 from dotpaint.drawing import DrawingError, default_drawing_path, load_drawing
+from dotpaint.lifecycle import LAUNCHER_PID_ENV
 from dotpaint.mavlink_udp import PortInUse
 from dotpaint.ports import check_free, instance_ports
 from dotpaint.px4 import LinkPorts
@@ -133,7 +134,9 @@ class Progress:
 
 
 def spawn(args_list: list[str], log: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", *args_list], stdout=open(log, "w"), stderr=subprocess.STDOUT)
+    """A child that stops when this process dies, however it dies (:func:`dotpaint.lifecycle.stop_on_signals`)."""
+    return subprocess.Popen([sys.executable, "-m", *args_list], stdout=open(log, "w"), stderr=subprocess.STDOUT,
+                            env={**os.environ, LAUNCHER_PID_ENV: str(os.getpid())})
 
 
 def stop_all(procs: list[subprocess.Popen]) -> None:
