@@ -33,6 +33,7 @@ from dotpaint import frames
 Rows = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
 IDENTITY: Rows = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 ALIGNED_TILT_RAD = math.radians(5.0)  # estimated up vs the accelerometer's, disarmed: beyond it, realign
+COS_ALIGNED_TILT = math.cos(ALIGNED_TILT_RAD)
 STILL_RADPS = 0.05  # gyro magnitude of a vehicle at rest (its noise and turn-on bias are ~0.01)
 AT_REST_ACCEL_MPS2 = 0.5  # |specific force| - g of a vehicle at rest: wider than the filter's gate (a biased
 # accelerometer can sit outside that one for good, and arming must not wait on it)
@@ -89,7 +90,8 @@ class VisionPositionSource:
         fx, fy, fz = imu.accel_frd_mps2.tolist()
         norm = math.sqrt(fx * fx + fy * fy + fz * fz)
         if (disarmed and gx * gx + gy * gy + gz * gz < STILL_RADPS ** 2
-                and abs(norm - STANDARD_GRAVITY_MPS2) < AT_REST_ACCEL_MPS2 and self._realigned(imu, norm)):
+                and abs(norm - STANDARD_GRAVITY_MPS2) < AT_REST_ACCEL_MPS2
+                and self._realigned(imu, -(fx * r[2][0] + fy * r[2][1] + fz * r[2][2]) / norm)):
             r = self._r  # aligned on this very sample (the correction below then finds nothing left)
         if abs(norm - STANDARD_GRAVITY_MPS2) < self.gate:  # only gravity: a tilt reference
             ux, uy, uz = fx / norm, fy / norm, fz / norm  # at rest the specific force points up
@@ -108,13 +110,12 @@ class VisionPositionSource:
             r = _orthonormal(r)  # rounding creeps in slowly: an SVD now and then is enough
         self._r = r
 
-    def _realigned(self, imu: ImuSample, norm: float) -> bool:
-        """A still, disarmed vehicle: its estimated tilt is confirmed (False), or, more than
-        ALIGNED_TILT_RAD off, reset from the accelerometer keeping the heading (True)."""
+    def _realigned(self, imu: ImuSample, cos_tilt_error: float) -> bool:
+        """A still, disarmed vehicle (``cos_tilt_error``: the measured up, f/|f|, against the estimated one,
+        R^T (0, 0, -1)): its tilt is confirmed (False), or, more than ALIGNED_TILT_RAD off, reset from the
+        accelerometer keeping the heading (True)."""
         self._tilt_checked_us = imu.time_us
-        up_measured = imu.accel_frd_mps2 / norm  # at rest the specific force points up
-        up_estimated = -np.array(self._r[2])  # R^T (0, 0, -1)
-        if float(up_measured @ up_estimated) >= math.cos(ALIGNED_TILT_RAD):
+        if cos_tilt_error >= COS_ALIGNED_TILT:
             return False
         roll, pitch = frames.roll_pitch_of_specific_force_frd(tuple(imu.accel_frd_mps2.tolist()))
         yaw = self._vision_yaw if self._vision_yaw is not None else frames.yaw_of_rotmat(self._r)
