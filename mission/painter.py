@@ -71,8 +71,9 @@ class PaintMission(SortieLifecycle):
             Phase.CONFIGURE: self._tick_configure, Phase.ARM: self._tick_arm, Phase.TAKEOFF: self._tick_takeoff,
             Phase.OFFBOARD: self._tick_offboard, Phase.GOTO: self._tick_goto, Phase.APPROACH: self._tick_approach,
             Phase.RETREAT: self._tick_retreat, Phase.SORTIE_END: self._tick_sortie_end, Phase.SWAP: self._tick_swap,
-            Phase.RETURN: self._tick_return,
+            Phase.RETURN: self._tick_return, Phase.DEPART: self._tick_depart,
         }
+        self._home_phase = Phase.RETURN  # where a departure from the wall leads
 
     # -- inputs --------------------------------------------------------------
     def load(self, plan: list[PlannedDot]) -> None:
@@ -237,12 +238,13 @@ class PaintMission(SortieLifecycle):
 
     def _next_dot(self, now_s: float) -> None:
         """The first unpainted dot in painting order, whatever happened since the last one."""
+        last_ref = self._ref()
         self.current = self._first_unpainted()
         self._start_m = 0.0  # from its waiting point
         if self.current >= len(self.plan):
-            self._go_home(now_s, Phase.RETURN)
+            self._leave_wall(now_s, last_ref, Phase.RETURN)
         elif self.vehicle.battery_fraction < self.config.return_battery_fraction:
-            self._go_home(now_s, Phase.SORTIE_END)
+            self._leave_wall(now_s, last_ref, Phase.SORTIE_END)
         else:
             self._settled_since = None
             self._enter(Phase.GOTO, now_s)
@@ -297,7 +299,7 @@ class PaintMission(SortieLifecycle):
         if self.phase == Phase.APPROACH:
             return Setpoint(psi, velocity_rho_mps=approach_velocity(self.estimator, self._ref(),
                                                                     self._aimed_position(), self.config))
-        if self.phase in (Phase.RETREAT, Phase.OFFBOARD):
+        if self.phase in (Phase.RETREAT, Phase.OFFBOARD, Phase.DEPART):
             return Setpoint(self._hold_psi_rad, position_rho_m=self._hold)
         if self.vehicle.position_time_s < 0:
             return Setpoint(math.nan)  # nothing known yet: hold wherever it is

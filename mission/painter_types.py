@@ -79,6 +79,7 @@ class Phase(enum.Enum):
     GOTO = "painting"
     APPROACH = "approach"
     RETREAT = "retreat"
+    DEPART = "departing"  # backing off to the waiting points' distance before going home
     SORTIE_END = "battery_return"  # going home for a fresh pack
     SWAP = "battery_swap"  # on the pad, waiting for the crew
     RETURN = "returning"

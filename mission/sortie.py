@@ -9,6 +9,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from dotpaint.px4 import Px4Mode
 from mission.actions import Outcome
+from mission.approach import waiting_point
 from mission.painter_types import Phase
 from mission.vehicle_state import LANDED_IN_AIR, LANDED_ON_GROUND
 
@@ -105,6 +106,28 @@ class SortieLifecycle:
             self._next_dot(now_s)
         elif outcome != Outcome.PENDING:
             self.fail(now_s, self.actions.current.describe())
+
+    def _leave_wall(self, now_s: float, ref_w: np.ndarray, then: Phase) -> None:
+        """Go home (``then``), from the waiting points' distance to the wall: nearer than that, back off
+        first, straight along the approach line of the dot ``ref_w`` last flown.  The autopilot's RTL climbs
+        where it is before it flies home (as PX4's), and a climb beside the facade is drawn in by the air
+        (seen: RTL asked 0.49 m from the wall at the end of a retreat, the pad (reach 0.30 m) touched it
+        1.3 m higher, a stray mark)."""
+        direction = self.estimator.approach_direction_rho(ref_w)
+        start = waiting_point(self.estimator, ref_w, self.config.standoff_m)
+        inside_m = float((self.vehicle.position_rho_m - start) @ direction)
+        if inside_m <= self.config.arrive_tolerance_m:
+            self._go_home(now_s, then)
+            return
+        self._hold = self.vehicle.position_rho_m - inside_m * direction  # keeping the yaw of the hold
+        self._home_phase = then
+        self._enter(Phase.DEPART, now_s)
+
+    def _tick_depart(self, now_s: float) -> None:
+        if self._interrupted(now_s):
+            return
+        if np.linalg.norm(self.vehicle.position_rho_m - self._hold) < self.config.arrive_tolerance_m:
+            self._go_home(now_s, self._home_phase)
 
     def _go_home(self, now_s: float, phase: Phase) -> None:
         self._enter(phase, now_s)

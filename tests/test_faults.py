@@ -48,7 +48,7 @@ def test_lossy_duplicating_api_link(tmp_path):
 
 
 KILL_PHASES = ("configure", "arming", "takeoff", "offboard", "painting", "approach", "returning")
-BATTERY_PHASES = ("retreat", "battery_return", "battery_swap")  # the first retreat follows a contact
+BATTERY_PHASES = ("retreat", "departing", "battery_return", "battery_swap")  # the first retreat follows a contact
 
 
 @pytest.mark.parametrize("phases,extra", [(KILL_PHASES, ("--drawing", THREE)), (BATTERY_PHASES, SORTIES)],

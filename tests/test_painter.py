@@ -1,9 +1,10 @@
-"""best's break-off of a spoiled approach (mission/painter.py ``_spoiled``), on the painter itself: a real
-estimator, vehicle state, MAVLink action encoder and zenoh publisher (a peer that listens and connects
+"""The painter itself: best's break-off of a spoiled approach (mission/painter.py ``_spoiled``) and the
+departure from the wall before going home (mission/sortie.py ``_leave_wall``), with a real estimator, vehicle state, MAVLink action encoder and zenoh publisher (a peer that listens and connects
 nowhere: no port); the vehicle's state is written as the autopilot's telemetry would set it."""
 import numpy as np
 import pytest
 import zenoh
+from pymavlink.dialects.v20 import common as mavlink
 
 from dotpaint import bus
 from dotpaint.airframe import PAD_DIAMETER_M
@@ -11,6 +12,7 @@ from dotpaint.frames import STANDARD_GRAVITY_MPS2
 from dotpaint.mavlink_udp import new_parser
 from dotpaint.px4 import Px4Mode
 from mission.actions import VehicleActions
+from mission.approach import waiting_point
 from mission.estimator_choice import make_estimator
 from mission.estimators import RigidEstimate
 from mission.painter import PaintMission
@@ -25,13 +27,16 @@ def session():
         yield s
 
 
-def _mission(session, localization: str = "gt", kind: str = "drawing") -> tuple[PaintMission, VehicleState]:
+def _mission(session, localization: str = "gt", kind: str = "drawing", dots: int = 1,
+             sent: list | None = None) -> tuple[PaintMission, VehicleState]:
+    """``sent``: collects the MAVLink commands the painter sends."""
     vehicle = VehicleState(armed=True, mode=Px4Mode.OFFBOARD, battery_fraction=1.0, battery_seen=True)
     estimator = make_estimator("best", RigidEstimate(np.array([0.0, -1.1, 0.04]), 0.0, 0))
+    send = (lambda msg: None) if sent is None else sent.append
     mission = PaintMission(painter_config("best", localization), estimator,
-                           VehicleActions(lambda msg: None, new_parser(255, 191), vehicle),
-                           StatePublisher(session, "breakoff"), vehicle)
-    mission.load([PlannedDot(0, kind, np.array([0.0, 0.0, 1.5]), 0)])
+                           VehicleActions(send, new_parser(255, 191), vehicle),
+                           StatePublisher(session, "painter"), vehicle)
+    mission.load([PlannedDot(i, kind, np.array([0.1 * i, 0.0, 1.5]), i) for i in range(dots)])
     mission.lever = None  # the pad is where the centre of gravity says (a level drone)
     mission.phase = Phase.GOTO
     return mission, vehicle
@@ -46,10 +51,10 @@ def _at(vehicle: VehicleState, mission: PaintMission, travelled_m: float, cross_
     mission.tick(time_s)
 
 
-def _approach(session, cross_m, velocity=(0.0, 0.3, 0.0), localization="gt",
-              kind="drawing") -> tuple[PaintMission, VehicleState]:
+def _approach(session, cross_m, velocity=(0.0, 0.3, 0.0), localization="gt", kind="drawing", dots=1,
+              sent=None) -> tuple[PaintMission, VehicleState]:
     """Settle at the waiting point, then be 1 cm inside the decision distance with ``cross_m`` off the line."""
-    mission, vehicle = _mission(session, localization, kind)
+    mission, vehicle = _mission(session, localization, kind, dots, sent)
     for k in range(40):  # settle_time_s at the waiting point
         _at(vehicle, mission, 0.0, np.zeros(3), 0.02 * k)
     assert mission.phase == Phase.APPROACH
@@ -110,3 +115,45 @@ def test_a_registration_dot_is_never_broken_off(session):
     """Before its first contacts only the operator's placement says where the wall is: 10 cm may be past it."""
     mission, _ = _approach(session, [0.05, 0.0, 0.0], kind="registration")
     assert mission.phase == Phase.APPROACH
+
+
+def _commands(sent: list) -> list[int]:
+    return [m.command for m in sent if m.get_type() == "COMMAND_LONG"]
+
+
+@pytest.mark.parametrize("dots,battery,home", [(1, 1.0, Phase.RETURN), (2, 0.2, Phase.SORTIE_END)],
+                         ids=["done", "battery"])
+def test_going_home_from_a_retreat_backs_off_to_the_waiting_distance_first(session, dots, battery, home):
+    """RTL climbs where it is: asked at the end of a retreat (0.3 m from the touch) it would climb beside the
+    wall.  The painter first holds the waiting points' distance, straight back along the approach line."""
+    sent = []
+    mission, vehicle = _approach(session, [0.0, 0.0, 0.0], dots=dots, sent=sent)
+    mission.imu(1.22, 0.5 * STANDARD_GRAVITY_MPS2)  # the touch
+    assert mission.phase == Phase.RETREAT
+    vehicle.battery_fraction = battery
+    hold = mission._hold.copy()
+    vehicle.set_position(hold, np.zeros(3), 2.0)
+    vehicle.time_s = 2.0
+    mission.tick(2.0)
+    assert mission.phase == Phase.DEPART and mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH not in _commands(sent)
+    direction = mission.estimator.approach_direction_rho(mission.plan[0].ref_w)
+    start = waiting_point(mission.estimator, mission.plan[0].ref_w, mission.config.standoff_m)
+    depart = mission.tick(2.02).position_rho_m
+    assert abs((depart - start) @ direction) < 1e-9  # on the waiting points' plane
+    assert np.linalg.norm(np.cross(depart - hold, direction)) < 1e-9  # straight back
+    vehicle.set_position(depart, np.zeros(3), 4.0)
+    vehicle.time_s = 4.0
+    mission.tick(4.0)
+    assert mission.phase == home and mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH in _commands(sent)
+
+
+def test_going_home_from_the_waiting_distance_is_at_once(session):
+    sent = []
+    mission, vehicle = _mission(session, sent=sent)
+    mission.phase, mission.current = Phase.RETREAT, 0
+    mission.states[0].painted = True
+    mission._hold = mission._waiting_point()
+    vehicle.set_position(mission._hold, np.zeros(3), 1.0)
+    vehicle.time_s = 1.0
+    mission.tick(1.0)
+    assert mission.phase == Phase.RETURN and mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH in _commands(sent)
