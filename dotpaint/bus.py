@@ -20,6 +20,7 @@ multicast and gossip scouting off, listening or connecting on explicit
 """
 from __future__ import annotations
 
+import enum
 import json
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any, TypeVar
@@ -106,9 +107,29 @@ class WallModel:
     time_s: float
 
 
+class MissionPhase(enum.Enum):
+    """What the mission computer is doing: :attr:`MissionStatus.phase` holds its value."""
+
+    WAIT_DRAWING = "waiting_drawing"
+    READY = "ready"
+    CONFIGURE = "configure"
+    ARM = "arming"
+    TAKEOFF = "takeoff"
+    OFFBOARD = "offboard"
+    GOTO = "painting"
+    APPROACH = "approach"
+    RETREAT = "retreat"
+    DEPART = "departing"  # backing off to the waiting points' distance before going home
+    SORTIE_END = "battery_return"  # going home for a fresh pack
+    SWAP = "battery_swap"  # on the pad, waiting for the crew
+    RETURN = "returning"
+    COMPLETE = "complete"
+    FAILED = "failed"
+
+
 @dataclass
 class MissionStatus:
-    phase: str  # waiting_drawing, ready, takeoff, painting, returning, complete, failed
+    phase: str  # a MissionPhase value
     dots_planned: int
     dots_painted: int
     current_dot: int | None

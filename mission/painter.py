@@ -17,6 +17,7 @@ from typing import Callable
 import numpy as np
 
 from dotpaint import bus
+from dotpaint.bus import MissionPhase
 from dotpaint.airframe import PAD_REACH_M
 from dotpaint.frames import STANDARD_GRAVITY_MPS2
 from mission.actions import VehicleActions
@@ -25,7 +26,7 @@ from mission.estimators import RigidEstimate, WallEstimator
 from mission.approach import approach_velocity, replay_journal, waiting_point
 from mission.journal import Journal, JournalState
 from mission.pad_lever import PadLever
-from mission.painter_types import Phase, PainterConfig, Setpoint
+from mission.painter_types import PainterConfig, Setpoint
 from mission.plan import PlannedDot
 from mission.sortie import SortieLifecycle
 from mission.vehicle_state import VehicleState, yaw_error_rad
@@ -51,7 +52,7 @@ class PaintMission(SortieLifecycle):
         self.vehicle = vehicle
         self.detector = ContactDetector()
         self.lever = PadLever(pad_reach_m, config.pad_lever_filter_s) if config.aim_pad else None
-        self.phase = Phase.WAIT_DRAWING
+        self.phase = MissionPhase.WAIT_DRAWING
         self.plan: list[PlannedDot] = []
         self.states: list[bus.DotState] = []
         self.current = 0
@@ -68,12 +69,12 @@ class PaintMission(SortieLifecycle):
         self._config_step = 0
         self.reached: list[int] = []  # item seqs painted since the last tick (MISSION_ITEM_REACHED)
         self._handlers = {
-            Phase.CONFIGURE: self._tick_configure, Phase.ARM: self._tick_arm, Phase.TAKEOFF: self._tick_takeoff,
-            Phase.OFFBOARD: self._tick_offboard, Phase.GOTO: self._tick_goto, Phase.APPROACH: self._tick_approach,
-            Phase.RETREAT: self._tick_retreat, Phase.SORTIE_END: self._tick_sortie_end, Phase.SWAP: self._tick_swap,
-            Phase.RETURN: self._tick_return, Phase.DEPART: self._tick_depart,
+            MissionPhase.CONFIGURE: self._tick_configure, MissionPhase.ARM: self._tick_arm, MissionPhase.TAKEOFF: self._tick_takeoff,
+            MissionPhase.OFFBOARD: self._tick_offboard, MissionPhase.GOTO: self._tick_goto, MissionPhase.APPROACH: self._tick_approach,
+            MissionPhase.RETREAT: self._tick_retreat, MissionPhase.SORTIE_END: self._tick_sortie_end, MissionPhase.SWAP: self._tick_swap,
+            MissionPhase.RETURN: self._tick_return, MissionPhase.DEPART: self._tick_depart,
         }
-        self._home_phase = Phase.RETURN  # where a departure from the wall leads
+        self._home_phase = MissionPhase.RETURN  # where a departure from the wall leads
 
     # -- inputs --------------------------------------------------------------
     def load(self, plan: list[PlannedDot]) -> None:
@@ -83,7 +84,7 @@ class PaintMission(SortieLifecycle):
         for s in self.states:
             self.publisher.dot(s)
         self._publish_estimate(self.estimator.estimate(), 0.0)
-        self._enter(Phase.READY, 0.0)
+        self._enter(MissionPhase.READY, 0.0)
 
     def resume(self, saved: JournalState, now_s: float) -> None:
         """Continue a journaled mission: estimator re-fed in painting order; what to do next is
@@ -99,17 +100,17 @@ class PaintMission(SortieLifecycle):
         self.current = self._first_unpainted()
         painted = sum(s.painted for s in self.states)
         self.message = f"resumed from journal: {painted}/{len(self.states)} dots painted"
-        self._enter(Phase.CONFIGURE, now_s)
+        self._enter(MissionPhase.CONFIGURE, now_s)
 
     def start(self, now_s: float) -> bool:
         """MAV_CMD_MISSION_START: True if the mission is (now or already) started."""
-        if self.phase in (Phase.WAIT_DRAWING, Phase.FAILED):
+        if self.phase in (MissionPhase.WAIT_DRAWING, MissionPhase.FAILED):
             return False
-        if self.phase != Phase.READY:
+        if self.phase != MissionPhase.READY:
             return True  # a repeated start (its first ACK was lost) is the same start
         if self.journal is not None:
             self.journal.write_plan(self.states, [d.item_seq for d in self.plan])
-        self._enter(Phase.CONFIGURE, now_s)
+        self._enter(MissionPhase.CONFIGURE, now_s)
         return True
 
     def imu(self, time_s: float, accel_y_frd_mps2: float) -> None:
@@ -118,22 +119,22 @@ class PaintMission(SortieLifecycle):
         # the specific force of a drone at rest, on FRD y: R^T (0, 0, -g), from the autopilot's attitude
         gravity_y = -STANDARD_GRAVITY_MPS2 * float(self.vehicle.r_ned_from_frd[2, 1])
         event = self.detector.feed(time_s, accel_y_frd_mps2, gravity_y)
-        if event is not None and (self.phase == Phase.APPROACH or self._breaking_off):
+        if event is not None and (self.phase == MissionPhase.APPROACH or self._breaking_off):
             self._on_contact(event.time_s)
 
     @property
     def _breaking_off(self) -> bool:
         """Backing off from a broken-off approach: a touch now (the wall nearer than the estimate said, and
         0.3 m/s take ~8 cm to stop) is this dot's contact, not a stray mark."""
-        return self.phase == Phase.RETREAT and self._start_m > 0.0
+        return self.phase == MissionPhase.RETREAT and self._start_m > 0.0
 
     @property
     def running(self) -> bool:
-        return self.phase not in (Phase.WAIT_DRAWING, Phase.READY)
+        return self.phase not in (MissionPhase.WAIT_DRAWING, MissionPhase.READY)
 
     @property
     def done(self) -> bool:
-        return self.phase in (Phase.COMPLETE, Phase.FAILED)
+        return self.phase in (MissionPhase.COMPLETE, MissionPhase.FAILED)
 
     # -- tick ----------------------------------------------------------------
     def tick(self, now_s: float) -> Setpoint:
@@ -151,7 +152,7 @@ class PaintMission(SortieLifecycle):
         if self._arrived(now_s, self._start_point(), self._aimed_position()):
             self.detector.arm()
             self._abort_checked = False
-            self._enter(Phase.APPROACH, now_s)
+            self._enter(MissionPhase.APPROACH, now_s)
 
     def _tick_approach(self, now_s: float) -> None:
         if self._interrupted(now_s):
@@ -167,7 +168,7 @@ class PaintMission(SortieLifecycle):
             # stretch again from ``retreat_distance_m`` before the touch once past it
             self._start_m = self.config.standoff_m - self.config.retreat_distance_m
             self._hold, self._hold_psi_rad = self._waiting_point(), self.estimator.yaw_reference_rad(self._ref())
-            self._enter(Phase.RETREAT, now_s)
+            self._enter(MissionPhase.RETREAT, now_s)
 
     def _spoiled(self, travelled_m: float, direction: np.ndarray) -> bool:
         """``abort_cross_track_m``: where the pad will cross the wall, the cross-track error and its rate now
@@ -193,7 +194,7 @@ class PaintMission(SortieLifecycle):
             if self._travelled(self._aimed_position()) <= self._start_m:
                 self.detector.disarm()
                 self._settled_since = None
-                self._enter(Phase.GOTO, now_s)
+                self._enter(MissionPhase.GOTO, now_s)
             return
         if np.linalg.norm(self.vehicle.position_rho_m - self._hold) < 0.1:
             self._next_dot(now_s)
@@ -242,12 +243,12 @@ class PaintMission(SortieLifecycle):
         self.current = self._first_unpainted()
         self._start_m = 0.0  # from its waiting point
         if self.current >= len(self.plan):
-            self._leave_wall(now_s, last_ref, Phase.RETURN)
+            self._leave_wall(now_s, last_ref, MissionPhase.RETURN)
         elif self.vehicle.battery_fraction < self.config.return_battery_fraction:
-            self._leave_wall(now_s, last_ref, Phase.SORTIE_END)
+            self._leave_wall(now_s, last_ref, MissionPhase.SORTIE_END)
         else:
             self._settled_since = None
-            self._enter(Phase.GOTO, now_s)
+            self._enter(MissionPhase.GOTO, now_s)
 
     def _on_contact(self, time_s: float) -> None:
         dot = self.plan[self.current]
@@ -267,7 +268,7 @@ class PaintMission(SortieLifecycle):
         self._hold_psi_rad = self.estimator.yaw_reference_rad(dot.ref_w)
         back = self.estimator.approach_direction_rho(dot.ref_w)
         self._hold = contact - self.config.retreat_distance_m * back
-        self.phase = Phase.RETREAT
+        self.phase = MissionPhase.RETREAT
         self.send_now(time_s, self._setpoint())
         estimate = self.estimator.add_contact(dot.ref_w, contact, state.contact_psi_rad)
         self._refresh_targets()
@@ -276,7 +277,7 @@ class PaintMission(SortieLifecycle):
         self._publish_wall_model(time_s)
         if dot.item_seq is not None:
             self.reached.append(dot.item_seq)
-        self._enter(Phase.RETREAT, time_s)
+        self._enter(MissionPhase.RETREAT, time_s)
 
     def _refresh_targets(self) -> None:
         for s, d in zip(self.states, self.plan):
@@ -294,16 +295,16 @@ class PaintMission(SortieLifecycle):
 
     def _setpoint(self) -> Setpoint:
         psi = self.estimator.yaw_reference_rad(self._ref())
-        if self.phase == Phase.GOTO:
+        if self.phase == MissionPhase.GOTO:
             return Setpoint(psi, position_rho_m=self._start_point() - self._lever_offset())
-        if self.phase == Phase.APPROACH:
+        if self.phase == MissionPhase.APPROACH:
             return Setpoint(psi, velocity_rho_mps=approach_velocity(self.estimator, self._ref(),
                                                                     self._aimed_position(), self.config))
-        if self.phase in (Phase.RETREAT, Phase.OFFBOARD, Phase.DEPART):
+        if self.phase in (MissionPhase.RETREAT, MissionPhase.OFFBOARD, MissionPhase.DEPART):
             return Setpoint(self._hold_psi_rad, position_rho_m=self._hold)
         if self.vehicle.position_time_s < 0:
             return Setpoint(math.nan)  # nothing known yet: hold wherever it is
-        if self.phase == Phase.CONFIGURE:
+        if self.phase == MissionPhase.CONFIGURE:
             if self._configure_hold is None:
                 # A restart may find the pad at the wall: until it takes charge (heartbeat, landed state,
                 # battery: up to a second), hold backed off along the next dot's approach, at the yaw
@@ -316,18 +317,18 @@ class PaintMission(SortieLifecycle):
 
     def fail(self, now_s: float, why: str) -> None:
         self.message = why
-        self._enter(Phase.FAILED, now_s)
+        self._enter(MissionPhase.FAILED, now_s)
         if self.vehicle.armed:
             self.actions.return_home(now_s)  # best effort: bring it home
 
-    def _enter(self, phase: Phase, now_s: float) -> None:
+    def _enter(self, phase: MissionPhase, now_s: float) -> None:
         self.phase = phase
         self._since_s = now_s
         self.publish_status(now_s)
 
     def publish_status(self, now_s: float) -> None:
         painted = sum(1 for s in self.states if s.painted)
-        current = self.current if self.phase in (Phase.GOTO, Phase.APPROACH, Phase.RETREAT) else None
+        current = self.current if self.phase in (MissionPhase.GOTO, MissionPhase.APPROACH, MissionPhase.RETREAT) else None
         battery = self.vehicle.battery_fraction if self.vehicle.battery_seen else None
         self.publisher.mission_status(bus.MissionStatus(self.phase.value, len(self.plan), painted, current, now_s,
                                                         self.message, self.sortie, battery))

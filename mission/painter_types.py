@@ -1,7 +1,6 @@
 """What the painter is configured with, the phases it goes through, and the setpoints it asks for."""
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass
 
@@ -67,24 +66,6 @@ def painter_config(estimator: str, localization: str, **fields) -> PainterConfig
     if localization != "gt":
         best.pop("abort_cross_track_m", None)
     return PainterConfig(**fields, **best)
-
-
-class Phase(enum.Enum):
-    WAIT_DRAWING = "waiting_drawing"
-    READY = "ready"
-    CONFIGURE = "configure"
-    ARM = "arming"
-    TAKEOFF = "takeoff"
-    OFFBOARD = "offboard"
-    GOTO = "painting"
-    APPROACH = "approach"
-    RETREAT = "retreat"
-    DEPART = "departing"  # backing off to the waiting points' distance before going home
-    SORTIE_END = "battery_return"  # going home for a fresh pack
-    SWAP = "battery_swap"  # on the pad, waiting for the crew
-    RETURN = "returning"
-    COMPLETE = "complete"
-    FAILED = "failed"
 
 
 @dataclass

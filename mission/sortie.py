@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from dotpaint.bus import MissionPhase
 from dotpaint.px4 import Px4Mode
 from mission.actions import Outcome
 from mission.approach import waiting_point
-from mission.painter_types import Phase
 from mission.vehicle_state import LANDED_IN_AIR, LANDED_ON_GROUND
 
 
@@ -34,27 +34,27 @@ class SortieLifecycle:
             return  # armed? flying? charged? localised (a vision fix: our own odometry, in vo)? not known yet
         remaining = self._first_unpainted() < len(self.plan)
         if v.armed and v.mode == Px4Mode.TAKEOFF:
-            self._enter(Phase.TAKEOFF, now_s)  # climbing (or about to): this sortie is journaled already
+            self._enter(MissionPhase.TAKEOFF, now_s)  # climbing (or about to): this sortie is journaled already
             self.actions.takeoff(now_s)  # already so: done without a command
         elif v.armed and v.landed_state == LANDED_IN_AIR:
             if v.mode in (Px4Mode.RTL, Px4Mode.LAND):
-                self._go_home(now_s, Phase.SORTIE_END if remaining else Phase.RETURN)
+                self._go_home(now_s, MissionPhase.SORTIE_END if remaining else MissionPhase.RETURN)
             else:
                 self._take_over(now_s)
         elif v.armed:
             if remaining and v.battery_fraction >= self.config.return_battery_fraction:
                 self._take_off(now_s)
             else:
-                self._go_home(now_s, Phase.SORTIE_END if remaining else Phase.RETURN)
+                self._go_home(now_s, MissionPhase.SORTIE_END if remaining else MissionPhase.RETURN)
         elif not remaining:
-            self._enter(Phase.COMPLETE, now_s)
+            self._enter(MissionPhase.COMPLETE, now_s)
         elif v.battery_fraction < self.config.return_battery_fraction:
-            self._enter(Phase.SWAP, now_s)
+            self._enter(MissionPhase.SWAP, now_s)
         else:
             self._arm(now_s)
 
     def _arm(self, now_s: float) -> None:
-        self._enter(Phase.ARM, now_s)
+        self._enter(MissionPhase.ARM, now_s)
         self.actions.arm(now_s)
 
     def _tick_arm(self, now_s: float) -> None:
@@ -74,7 +74,7 @@ class SortieLifecycle:
             self.sortie += 1
             if self.journal is not None:
                 self.journal.write_sortie(self.sortie)
-        self._enter(Phase.TAKEOFF, now_s)
+        self._enter(MissionPhase.TAKEOFF, now_s)
         self.actions.takeoff(now_s)
 
     def _tick_takeoff(self, now_s: float) -> None:
@@ -93,7 +93,7 @@ class SortieLifecycle:
         self._hold_psi_rad = self.vehicle.psi_rad
         self._backing_off = back_off
         self.actions.clear()
-        self._enter(Phase.OFFBOARD, now_s)
+        self._enter(MissionPhase.OFFBOARD, now_s)
 
     def _tick_offboard(self, now_s: float) -> None:
         outcome = self.actions.outcome("offboard")
@@ -101,13 +101,13 @@ class SortieLifecycle:
             if now_s - self._since_s > 0.3:  # setpoints must stream before the switch
                 self.actions.offboard(now_s)
         elif outcome == Outcome.DONE and self._backing_off:
-            self._enter(Phase.RETREAT, now_s)  # to the hold point, then the next dot
+            self._enter(MissionPhase.RETREAT, now_s)  # to the hold point, then the next dot
         elif outcome == Outcome.DONE:
             self._next_dot(now_s)
         elif outcome != Outcome.PENDING:
             self.fail(now_s, self.actions.current.describe())
 
-    def _leave_wall(self, now_s: float, ref_w: np.ndarray, then: Phase) -> None:
+    def _leave_wall(self, now_s: float, ref_w: np.ndarray, then: MissionPhase) -> None:
         """Go home (``then``), from the waiting points' distance to the wall: nearer than that, back off
         first, straight along the approach line of the dot ``ref_w`` last flown.  The autopilot's RTL climbs
         where it is before it flies home (as PX4's), and a climb beside the facade is drawn in by the air
@@ -121,7 +121,7 @@ class SortieLifecycle:
             return
         self._hold = self.vehicle.position_rho_m - inside_m * direction  # keeping the yaw of the hold
         self._home_phase = then
-        self._enter(Phase.DEPART, now_s)
+        self._enter(MissionPhase.DEPART, now_s)
 
     def _tick_depart(self, now_s: float) -> None:
         if self._interrupted(now_s):
@@ -129,7 +129,7 @@ class SortieLifecycle:
         if np.linalg.norm(self.vehicle.position_rho_m - self._hold) < self.config.arrive_tolerance_m:
             self._go_home(now_s, self._home_phase)
 
-    def _go_home(self, now_s: float, phase: Phase) -> None:
+    def _go_home(self, now_s: float, phase: MissionPhase) -> None:
         self._enter(phase, now_s)
         self.actions.return_home(now_s)
 
@@ -138,7 +138,7 @@ class SortieLifecycle:
         if self.actions.outcome("return to launch") in (Outcome.REFUSED, Outcome.NO_ANSWER):
             self.fail(now_s, self.actions.current.describe())
         elif not v.armed and v.landed_state == LANDED_ON_GROUND and now_s - self._since_s > 1.0:
-            self._enter(Phase.SWAP, now_s)
+            self._enter(MissionPhase.SWAP, now_s)
 
     def _tick_swap(self, now_s: float) -> None:
         if now_s - self._since_s > self.config.swap_timeout_s:
@@ -154,7 +154,7 @@ class SortieLifecycle:
         self.detector.disarm()
         if mode in (Px4Mode.RTL, Px4Mode.LAND):
             self.message = f"autopilot {mode.name} during dot {self.current}: resuming after a battery swap"
-            self._go_home(now_s, Phase.SORTIE_END)
+            self._go_home(now_s, MissionPhase.SORTIE_END)
         else:
             self.message = f"autopilot {mode.name if mode else 'left OFFBOARD'} during dot {self.current}: taking over"
             self._take_over(now_s)
@@ -165,4 +165,4 @@ class SortieLifecycle:
         if self.actions.outcome("return to launch") in (Outcome.REFUSED, Outcome.NO_ANSWER):
             self.fail(now_s, self.actions.current.describe())
         elif not v.armed and v.landed_state == LANDED_ON_GROUND:
-            self._enter(Phase.COMPLETE, now_s)
+            self._enter(MissionPhase.COMPLETE, now_s)

@@ -53,6 +53,7 @@ OPTIONS = {
     "instance": (["--instance", "99999"], "--instance 99999: must be within 0..3999"),
     "delta": (["--delta-y", "0.1"], "--delta-y 0.1: must be within -3..-0.5"),
     "fault": (["--fault", "explode@approach"], "--fault 'explode@approach': expected KIND@PHASE"),
+    "fault phase": (["--fault", "kill-mission@aproach"], "--fault 'kill-mission@aproach': no mission phase 'aproach'"),
     "loss": (["--api-loss", "1.5"], "--api-loss 1.5: must be within 0..1"),
 }
 

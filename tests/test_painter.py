@@ -7,6 +7,7 @@ import zenoh
 from pymavlink.dialects.v20 import common as mavlink
 
 from dotpaint import bus
+from dotpaint.bus import MissionPhase
 from dotpaint.airframe import PAD_DIAMETER_M
 from dotpaint.frames import STANDARD_GRAVITY_MPS2
 from dotpaint.mavlink_udp import new_parser
@@ -16,7 +17,7 @@ from mission.approach import waiting_point
 from mission.estimator_choice import make_estimator
 from mission.estimators import RigidEstimate
 from mission.painter import PaintMission
-from mission.painter_types import Phase, painter_config
+from mission.painter_types import painter_config
 from mission.plan import PlannedDot
 from mission.publisher import StatePublisher
 from mission.vehicle_state import VehicleState
@@ -38,7 +39,7 @@ def _mission(session, localization: str = "gt", kind: str = "drawing", dots: int
                            StatePublisher(session, "painter"), vehicle)
     mission.load([PlannedDot(i, kind, np.array([0.1 * i, 0.0, 1.5]), i) for i in range(dots)])
     mission.lever = None  # the pad is where the centre of gravity says (a level drone)
-    mission.phase = Phase.GOTO
+    mission.phase = MissionPhase.GOTO
     return mission, vehicle
 
 
@@ -57,51 +58,51 @@ def _approach(session, cross_m, velocity=(0.0, 0.3, 0.0), localization="gt", kin
     mission, vehicle = _mission(session, localization, kind, dots, sent)
     for k in range(40):  # settle_time_s at the waiting point
         _at(vehicle, mission, 0.0, np.zeros(3), 0.02 * k)
-    assert mission.phase == Phase.APPROACH
+    assert mission.phase == MissionPhase.APPROACH
     standoff = mission.config.standoff_m
     _at(vehicle, mission, standoff - 0.15, np.zeros(3), 1.0, velocity)  # before the decision point: nothing
-    assert mission.phase == Phase.APPROACH
+    assert mission.phase == MissionPhase.APPROACH
     _at(vehicle, mission, standoff - 0.09, np.asarray(cross_m, float), 1.2, velocity)
     return mission, vehicle
 
 
 def test_an_approach_on_the_line_goes_on_to_the_touch(session):
     mission, _ = _approach(session, [0.005, 0.0, -0.005])
-    assert mission.phase == Phase.APPROACH and mission.detector.armed
+    assert mission.phase == MissionPhase.APPROACH and mission.detector.armed
 
 
 def test_an_approach_off_by_more_than_the_pad_s_radius_is_flown_again_from_30_cm(session):
     radius = PAD_DIAMETER_M / 2
     mission, vehicle = _approach(session, [1.5 * radius, 0.0, 0.0])
-    assert mission.phase == Phase.RETREAT and mission.detector.armed  # a touch while backing off still counts
+    assert mission.phase == MissionPhase.RETREAT and mission.detector.armed  # a touch while backing off still counts
     standoff, back = mission.config.standoff_m, mission.config.retreat_distance_m
     _at(vehicle, mission, standoff - back + 0.02, np.zeros(3), 1.4)  # still backing off
-    assert mission.phase == Phase.RETREAT
+    assert mission.phase == MissionPhase.RETREAT
     _at(vehicle, mission, standoff - back - 0.02, np.zeros(3), 1.6)  # past the start of the last stretch
-    assert mission.phase == Phase.GOTO and not mission.detector.armed
+    assert mission.phase == MissionPhase.GOTO and not mission.detector.armed
     _at(vehicle, mission, standoff - back, np.zeros(3), 1.62)  # there and still: no settling needed
-    assert mission.phase == Phase.APPROACH and mission.detector.armed and not mission.states[0].painted
+    assert mission.phase == MissionPhase.APPROACH and mission.detector.armed and not mission.states[0].painted
 
 
 def test_the_break_off_judges_where_the_error_is_going(session):
     """On the line now, but drifting across it at 10 cm/s: 0.3 s from the touch it will be 3 cm off."""
     mission, _ = _approach(session, [0.0, 0.0, 0.0], velocity=(0.10, 0.3, 0.0))
-    assert mission.phase == Phase.RETREAT
+    assert mission.phase == MissionPhase.RETREAT
 
 
 def test_in_vo_an_approach_is_never_broken_off(session):
     mission, _ = _approach(session, [0.05, 0.0, 0.0], localization="vo")
-    assert mission.config.abort_cross_track_m is None and mission.phase == Phase.APPROACH
+    assert mission.config.abort_cross_track_m is None and mission.phase == MissionPhase.APPROACH
 
 
 def test_a_touch_while_backing_off_is_the_dot_s_contact(session):
     """The wall nearer than the estimate said (a segment no contact has measured yet): the pad reaches it
     before the back-off has stopped the approach; that mark is the dot's, painted once, not a stray mark."""
     mission, vehicle = _approach(session, [PAD_DIAMETER_M, 0.0, 0.0])
-    assert mission.phase == Phase.RETREAT
+    assert mission.phase == MissionPhase.RETREAT
     mission.imu(1.22, 0.5 * STANDARD_GRAVITY_MPS2)  # the pad hits the wall: |a_yb| over 0.25 g
     assert mission.states[0].painted and mission.states[0].contact_time_s == 1.22
-    assert mission.phase == Phase.RETREAT and not mission.detector.armed  # the ordinary back-off of a contact
+    assert mission.phase == MissionPhase.RETREAT and not mission.detector.armed  # the ordinary back-off of a contact
     assert mission.states[0].contact_rho is not None  # and the wall estimate was given it
 
 
@@ -114,14 +115,14 @@ def test_the_break_off_acts_on_every_wall_model_in_gt_only():
 def test_a_registration_dot_is_never_broken_off(session):
     """Before its first contacts only the operator's placement says where the wall is: 10 cm may be past it."""
     mission, _ = _approach(session, [0.05, 0.0, 0.0], kind="registration")
-    assert mission.phase == Phase.APPROACH
+    assert mission.phase == MissionPhase.APPROACH
 
 
 def _commands(sent: list) -> list[int]:
     return [m.command for m in sent if m.get_type() == "COMMAND_LONG"]
 
 
-@pytest.mark.parametrize("dots,battery,home", [(1, 1.0, Phase.RETURN), (2, 0.2, Phase.SORTIE_END)],
+@pytest.mark.parametrize("dots,battery,home", [(1, 1.0, MissionPhase.RETURN), (2, 0.2, MissionPhase.SORTIE_END)],
                          ids=["done", "battery"])
 def test_going_home_from_a_retreat_backs_off_to_the_waiting_distance_first(session, dots, battery, home):
     """RTL climbs where it is: asked at the end of a retreat (0.3 m from the touch) it would climb beside the
@@ -129,13 +130,13 @@ def test_going_home_from_a_retreat_backs_off_to_the_waiting_distance_first(sessi
     sent = []
     mission, vehicle = _approach(session, [0.0, 0.0, 0.0], dots=dots, sent=sent)
     mission.imu(1.22, 0.5 * STANDARD_GRAVITY_MPS2)  # the touch
-    assert mission.phase == Phase.RETREAT
+    assert mission.phase == MissionPhase.RETREAT
     vehicle.battery_fraction = battery
     hold = mission._hold.copy()
     vehicle.set_position(hold, np.zeros(3), 2.0)
     vehicle.time_s = 2.0
     mission.tick(2.0)
-    assert mission.phase == Phase.DEPART and mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH not in _commands(sent)
+    assert mission.phase == MissionPhase.DEPART and mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH not in _commands(sent)
     direction = mission.estimator.approach_direction_rho(mission.plan[0].ref_w)
     start = waiting_point(mission.estimator, mission.plan[0].ref_w, mission.config.standoff_m)
     depart = mission.tick(2.02).position_rho_m
@@ -150,10 +151,10 @@ def test_going_home_from_a_retreat_backs_off_to_the_waiting_distance_first(sessi
 def test_going_home_from_the_waiting_distance_is_at_once(session):
     sent = []
     mission, vehicle = _mission(session, sent=sent)
-    mission.phase, mission.current = Phase.RETREAT, 0
+    mission.phase, mission.current = MissionPhase.RETREAT, 0
     mission.states[0].painted = True
     mission._hold = mission._waiting_point()
     vehicle.set_position(mission._hold, np.zeros(3), 1.0)
     vehicle.time_s = 1.0
     mission.tick(1.0)
-    assert mission.phase == Phase.RETURN and mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH in _commands(sent)
+    assert mission.phase == MissionPhase.RETURN and mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH in _commands(sent)

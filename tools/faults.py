@@ -23,9 +23,11 @@ from typing import Callable, Iterator
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from dotpaint.bus import MissionPhase
 from dotpaint.mavlink_udp import bind_udp, enable_signing
 
 FAULT_KINDS = ("kill-mission", "stop-mission", "kill-sim")
+FAULT_PHASES = tuple(p.value for p in MissionPhase)
 FOREIGN_SYSID = 66
 
 
@@ -93,6 +95,8 @@ class PhaseFault:
         phase, _, seconds = rest.partition(":")
         if kind not in FAULT_KINDS or not phase:
             raise ValueError(f"--fault {spec!r}: expected KIND@PHASE with KIND one of {', '.join(FAULT_KINDS)}")
+        if phase not in FAULT_PHASES:  # a misspelt phase would never fire: the run would prove nothing
+            raise ValueError(f"--fault {spec!r}: no mission phase {phase!r}; one of {', '.join(FAULT_PHASES)}")
         try:
             duration = float(seconds) if seconds else (3.0 if kind == "stop-mission" else 0.0)
         except ValueError:
