@@ -75,6 +75,7 @@ class PaintMission(SortieLifecycle):
             MissionPhase.RETURN: self._tick_return, MissionPhase.DEPART: self._tick_depart,
         }
         self._home_phase = MissionPhase.RETURN  # where a departure from the wall leads
+        self._depart_direction = np.zeros(3)  # and the approach line it backs off along
 
     # -- inputs --------------------------------------------------------------
     def load(self, plan: list[PlannedDot]) -> None:

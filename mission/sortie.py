@@ -120,13 +120,15 @@ class SortieLifecycle:
             self._go_home(now_s, then)
             return
         self._hold = self.vehicle.position_rho_m - inside_m * direction  # keeping the yaw of the hold
+        self._depart_direction = direction
         self._home_phase = then
         self._enter(MissionPhase.DEPART, now_s)
 
     def _tick_depart(self, now_s: float) -> None:
+        """Far enough once no nearer the wall than the hold: moving air holds no point to centimetres."""
         if self._interrupted(now_s):
             return
-        if np.linalg.norm(self.vehicle.position_rho_m - self._hold) < self.config.arrive_tolerance_m:
+        if float((self.vehicle.position_rho_m - self._hold) @ self._depart_direction) <= self.config.arrive_tolerance_m:
             self._go_home(now_s, self._home_phase)
 
     def _go_home(self, now_s: float, phase: MissionPhase) -> None:

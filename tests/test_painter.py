@@ -142,7 +142,12 @@ def test_going_home_from_a_retreat_backs_off_to_the_waiting_distance_first(sessi
     depart = mission.tick(2.02).position_rho_m
     assert abs((depart - start) @ direction) < 1e-9  # on the waiting points' plane
     assert np.linalg.norm(np.cross(depart - hold, direction)) < 1e-9  # straight back
-    vehicle.set_position(depart, np.zeros(3), 4.0)
+    vehicle.set_position(depart + 0.2 * direction + [0.0, 0.0, 0.1], np.zeros(3), 3.0)  # not there: nearer
+    vehicle.time_s = 3.0
+    mission.tick(3.0)
+    assert mission.phase == MissionPhase.DEPART
+    off_line = np.cross(direction, [0.0, 0.0, 1.0])  # gusts moved it along the wall: as far from it is enough
+    vehicle.set_position(depart + 0.15 * off_line, np.zeros(3), 4.0)
     vehicle.time_s = 4.0
     mission.tick(4.0)
     assert mission.phase == home and mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH in _commands(sent)
