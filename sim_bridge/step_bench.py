@@ -2,7 +2,8 @@
 
 Times bare ``mj_step`` of the very model ``dotpaint sim`` builds for a
 scenario and ``SimVehicle.step`` of one 4 ms control period (physics, IMU,
-pose, battery, paint), with the drone in free flight 1 m above its pad at
+pose, battery, paint), in the ideal world and in the scenario's rough one
+(its disturbances: the default a run flies), with the drone in free flight 1 m above its pad at
 about hover thrust (started again every simulated second, so it stays
 there): the state of most of a mission.  ``tools.bench_rtf`` reports the stack's speed against these.
 """
@@ -25,12 +26,13 @@ from sim_bridge.vehicle import CONTROL_DT_S, SimVehicle
 HOVER_FRACTION = 0.42  # about hover thrust: it drifts little within a second
 
 
-def _vehicle(scenario_name: str) -> SimVehicle:
+def _vehicle(scenario_name: str, rough: bool) -> SimVehicle:
     scenario = load_scenario(scenario_name)
     return SimVehicle(world.Placement.from_section(scenario.placement), seed=1,
                       battery=BatteryParams(capacity_mah=scenario.battery.capacity_mah),
                       wall=scenario.wall_geometry() if scenario.world.walls else None,
-                      imu_noise=ImuNoise.from_section(scenario.imu))
+                      imu_noise=ImuNoise.from_section(scenario.imu),
+                      disturbances=scenario.disturbances if rough else None)
 
 
 def _per_call_us(vehicle: SimVehicle, fn, calls: int, per_second: int) -> float:
@@ -51,15 +53,18 @@ def _per_call_us(vehicle: SimVehicle, fn, calls: int, per_second: int) -> float:
 
 
 def measure(scenario_name: str, calls: int) -> dict:
-    vehicle = _vehicle(scenario_name)
+    vehicle = _vehicle(scenario_name, rough=False)
     steps_per_s = int(round(1.0 / vehicle.model.opt.timestep))
     step_us = _per_call_us(vehicle, lambda: mujoco.mj_step(vehicle.model, vehicle.data), calls, steps_per_s)
-    vehicle_us = _per_call_us(vehicle, lambda: vehicle.step(CONTROL_DT_S), calls // 2,
-                              int(round(1.0 / CONTROL_DT_S)))
     timestep_s = vehicle.model.opt.timestep
-    return {"scenario": scenario_name, "timestep_s": timestep_s, "mj_step_us": step_us,
-            "mj_step_rtf": timestep_s / (step_us * 1e-6), "vehicle_step_us": vehicle_us,
-            "vehicle_step_rtf": CONTROL_DT_S / (vehicle_us * 1e-6)}
+    result = {"scenario": scenario_name, "timestep_s": timestep_s, "mj_step_us": step_us,
+              "mj_step_rtf": timestep_s / (step_us * 1e-6)}
+    for world_name, rough in (("ideal", False), ("rough", True)):
+        v = vehicle if not rough else _vehicle(scenario_name, rough=True)
+        vehicle_us = _per_call_us(v, lambda v=v: v.step(CONTROL_DT_S), calls // 2, int(round(1.0 / CONTROL_DT_S)))
+        result[f"vehicle_step_{world_name}_us"] = vehicle_us
+        result[f"vehicle_step_{world_name}_rtf"] = CONTROL_DT_S / (vehicle_us * 1e-6)
+    return result
 
 
 def main(argv: list[str] | None = None) -> int:

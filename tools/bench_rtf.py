@@ -173,7 +173,8 @@ def render(runs: list[BenchRun], grids: list[BenchRun], limit: dict, wall_s: flo
         "",
         f"Bare MuJoCo (`mj_step` of the same model, free flight): {limit['mj_step_us']:.1f} µs per 2 ms step, "
         f"RTF {limit['mj_step_rtf']:.0f} (the physical limit); `SimVehicle.step` of one 4 ms period: "
-        f"{limit['vehicle_step_us']:.1f} µs (RTF {limit['vehicle_step_rtf']:.0f}).",
+        f"{limit['vehicle_step_ideal_us']:.1f} µs in the ideal world (RTF {limit['vehicle_step_ideal_rtf']:.0f}), "
+        f"{limit['vehicle_step_rough_us']:.1f} µs in the rough one (RTF {limit['vehicle_step_rough_rtf']:.0f}).",
         "",
         "## The 140-dot flat mission",
         "",
