@@ -155,8 +155,12 @@ class SortieLifecycle:
             return False
         self.detector.disarm()
         if mode in (Px4Mode.RTL, Px4Mode.LAND):
-            self.message = f"autopilot {mode.name} during dot {self.current}: resuming after a battery swap"
-            self._go_home(now_s, MissionPhase.SORTIE_END)
+            if self._first_unpainted() < len(self.plan):
+                self.message = f"autopilot {mode.name} with dot {self.current} to paint: resuming after a battery swap"
+                self._go_home(now_s, MissionPhase.SORTIE_END)
+            else:  # seen: a LAND failsafe while leaving the wall after the last dot used to fly a second, empty sortie
+                self.message = f"autopilot {mode.name} after the last dot: following it home"
+                self._go_home(now_s, MissionPhase.RETURN)
         else:
             self.message = f"autopilot {mode.name if mode else 'left OFFBOARD'} during dot {self.current}: taking over"
             self._take_over(now_s)

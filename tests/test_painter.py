@@ -163,3 +163,20 @@ def test_going_home_from_the_waiting_distance_is_at_once(session):
     vehicle.time_s = 1.0
     mission.tick(1.0)
     assert mission.phase == MissionPhase.RETURN and mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH in _commands(sent)
+
+
+@pytest.mark.parametrize("dots,home", [(1, MissionPhase.RETURN), (2, MissionPhase.SORTIE_END)], ids=["last", "more"])
+def test_a_failsafe_landing_while_leaving_the_wall_flies_no_empty_sortie(session, dots, home):
+    """The autopilot's battery failsafe lands the drone while it backs off: with every dot painted the mission
+    follows it home and completes (it used to wait for a fresh pack and fly a second sortie for nothing)."""
+    mission, vehicle = _approach(session, [0.0, 0.0, 0.0], dots=dots)
+    mission.imu(1.22, 0.5 * STANDARD_GRAVITY_MPS2)
+    vehicle.battery_fraction = 0.1
+    vehicle.set_position(mission._hold, np.zeros(3), 2.0)
+    vehicle.time_s = 2.0
+    mission.tick(2.0)
+    assert mission.phase == MissionPhase.DEPART
+    vehicle.mode = Px4Mode.LAND
+    vehicle.time_s = 3.5
+    mission.tick(3.5)
+    assert mission.phase == home
