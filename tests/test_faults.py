@@ -15,6 +15,9 @@ from conftest import FIXTURES, run_dotpaint
 THREE = str(FIXTURES / "three_dots.csv")
 SHORT = str(FIXTURES / "short_drawing.csv")
 SORTIES = ("--drawing", SHORT, "--estimator", "best", "--battery-capacity", "150", "--swap-time", "5")
+# Two sorties in five dots (two registrations, three drawing dots): the pack is back below 25 % after the fourth.
+# Only where the world waits for the mission computer (kills): a 3 s freeze in the air costs 16 % of this pack.
+SMALL_PACK_SORTIES = ("--drawing", THREE, "--estimator", "best", "--battery-capacity", "40", "--swap-time", "5")
 
 
 def fault_run(out, instance, *args):
@@ -51,16 +54,17 @@ KILL_PHASES = ("configure", "arming", "takeoff", "offboard", "painting", "approa
 BATTERY_PHASES = ("retreat", "departing", "battery_return", "battery_swap")  # the first retreat follows a contact
 
 
-@pytest.mark.parametrize("phases,extra", [(KILL_PHASES, ("--drawing", THREE)), (BATTERY_PHASES, SORTIES)],
+@pytest.mark.parametrize("phases,extra", [(KILL_PHASES, ("--drawing", THREE)), (BATTERY_PHASES, SMALL_PACK_SORTIES)],
                          ids=["flight", "sorties"])
 def test_mission_computer_killed_in_every_phase(tmp_path, phases, extra):
     faults = [a for phase in phases for a in ("--fault", f"kill-mission@{phase}")]
-    proc, report = fault_run(tmp_path, 171 if extra == SORTIES else 172, *extra, "--max-restarts", str(len(phases)), *faults)
+    sorties = extra == SMALL_PACK_SORTIES
+    proc, report = fault_run(tmp_path, 171 if sorties else 172, *extra, "--max-restarts", str(len(phases)), *faults)
     assert proc.returncode == 0, proc.stderr
     assert report["mission_restarts"] == len(phases), proc.stderr  # every fault fired
     assert_exactly_once(tmp_path, report)
-    assert report["sorties"] == (2 if extra == SORTIES else 1)
-    if extra == SORTIES:
+    assert report["sorties"] == (2 if sorties else 1)
+    if sorties:
         assert report["rmse_cm"] < 1.0  # best + gt: as accurate across restarts and a battery swap
 
 

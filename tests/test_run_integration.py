@@ -86,10 +86,11 @@ def test_no_estimation_misses_by_more_at_ten_degrees(short_run, tmp_path):
 def test_vo_mission_flies_on_board_localisation_only(tmp_path):
     """With --localization vo the vehicle's HAL has no pose (read_pose raises): completing proves
     that control and estimation never read ground truth; it is used for scoring only.  In the ideal
-    world (vo in the rough world is the scorecard's, and the longest mission of the suite)."""
+    world (vo in the rough world is the scorecard's), on five dots and a pack that lasts four of them (two
+    sorties: the tracker's frame starts again at the second arming)."""
     out = tmp_path / "vo"
     proc = run_dotpaint("run", "--gamma", "-10", "--estimator", "best", "--localization", "vo", "--drawing",
-                        str(FIXTURES / "short_drawing.csv"), "--battery-capacity", "150", "--instance", "2",
+                        str(FIXTURES / "three_dots.csv"), "--battery-capacity", "40", "--swap-time", "5", "--instance", "2",
                         "--out", str(out), "--quiet", "--ideal")
     assert proc.returncode == 0, proc.stderr
     report = json.loads((out / "report.json").read_text())
