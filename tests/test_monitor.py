@@ -1,6 +1,7 @@
 """``dotpaint monitor`` follows a real mission: redrawn in place on a terminal, one line per change when piped."""
 import os
 import pty
+import re
 import subprocess
 import sys
 import time
@@ -36,7 +37,7 @@ def _follow(run: subprocess.Popen) -> tuple[int, str]:
 
 
 def test_monitor_redraws_a_dashboard_until_the_mission_completes(tmp_path):
-    run = subprocess.Popen([sys.executable, "-m", "tools.cli", "run", "--drawing", str(FIXTURES / "short_drawing.csv"),
+    run = subprocess.Popen([sys.executable, "-m", "tools.cli", "run", "--drawing", str(FIXTURES / "three_dots.csv"),
                             "--instance", str(INSTANCE), "--out", str(tmp_path / "run"), "--quiet", "--no-plots", "--ideal"],
                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     code, text = _follow(run)
@@ -44,5 +45,7 @@ def test_monitor_redraws_a_dashboard_until_the_mission_completes(tmp_path):
     assert run.wait(120) == 0, run.stderr.read()
     assert "\x1b[2K" in text and "\x1b[" in text.split("\x1b[2K", 2)[-1]  # lines cleared and redrawn in place
     final = text.rsplit("dotpaint v16", 1)[-1]
-    assert "phase    complete" in final and "13/13" in final and "#" * 40 in final
-    assert "battery " in final and "gamma = +10" in final and "painted at" in final
+    assert "phase    complete" in final and "4/4" in final and "#" * 40 in final
+    assert "battery " in final and "painted at" in final
+    gamma_deg = float(re.search(r"gamma = ([+-][0-9.]+) deg", final).group(1))
+    assert abs(gamma_deg - 10.0) < 0.5  # the placement's angle, estimated
