@@ -219,6 +219,9 @@ def main(argv: list[str] | None = None) -> int:
     except (DrawingError, ScenarioError, InputError, PortInUse) as exc:
         print(f"dotpaint run: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
+    # read at launch, from the code the processes are about to import: a commit made while a run flies
+    # (seen: a run launched at a1bf88d reported b13daf4, committed while it flew) is not the code that ran
+    provenance = run_provenance(vars(args), world, args.drawing)
     ports = LinkPorts.for_instance(args.instance)
     mission_zport, sim_zport = bus.zenoh_ports(args.instance)
     vehicle = f"v{args.instance}"
@@ -323,7 +326,7 @@ def main(argv: list[str] | None = None) -> int:
     sim_time_s = state.status.time_s
     results.write_dots_csv(out / "dots.csv", score)
     report = results.write_report(out / "report.json", score, state.estimate, {
-        "provenance": run_provenance(vars(args), world, args.drawing),
+        "provenance": provenance,
         "sim_time_s": sim_time_s, "wall_time_s": wall_time_s,
         "real_time_factor": sim_time_s / wall_time_s if wall_time_s > 0 else math.nan,
         "scenario": args.scenario, "gamma_deg": args.gamma, "seed": args.seed, "estimator": args.estimator,
