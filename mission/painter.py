@@ -68,11 +68,12 @@ class PaintMission(SortieLifecycle):
         self._configure_hold: Setpoint | None = None
         self._config_step = 0
         self.reached: list[int] = []  # item seqs painted since the last tick (MISSION_ITEM_REACHED)
+        phase = MissionPhase
         self._handlers = {
-            MissionPhase.CONFIGURE: self._tick_configure, MissionPhase.ARM: self._tick_arm, MissionPhase.TAKEOFF: self._tick_takeoff,
-            MissionPhase.OFFBOARD: self._tick_offboard, MissionPhase.GOTO: self._tick_goto, MissionPhase.APPROACH: self._tick_approach,
-            MissionPhase.RETREAT: self._tick_retreat, MissionPhase.SORTIE_END: self._tick_sortie_end, MissionPhase.SWAP: self._tick_swap,
-            MissionPhase.RETURN: self._tick_return, MissionPhase.DEPART: self._tick_depart,
+            phase.CONFIGURE: self._tick_configure, phase.ARM: self._tick_arm, phase.TAKEOFF: self._tick_takeoff,
+            phase.OFFBOARD: self._tick_offboard, phase.GOTO: self._tick_goto, phase.APPROACH: self._tick_approach,
+            phase.RETREAT: self._tick_retreat, phase.DEPART: self._tick_depart, phase.SORTIE_END: self._tick_sortie_end,
+            phase.SWAP: self._tick_swap, phase.RETURN: self._tick_return,
         }
         self._home_phase = MissionPhase.RETURN  # where a departure from the wall leads
         self._depart_direction = np.zeros(3)  # and the approach line it backs off along
