@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from conftest import FIXTURES, run_dotpaint
+from conftest import FIXTURES, run_dotpaint, run_dotpaint_all
 from tools.results import rmse_cm_from_csv
 
 # the module fixture runs once, on one worker: the tests that use it go to that worker, the others anywhere
@@ -51,14 +51,14 @@ def test_estimate_converges_to_the_placement(short_run):
 
 
 def test_lockstep_runs_are_deterministic(tmp_path):
-    outs = []
-    for instance in (4, 5):
-        out = tmp_path / f"r{instance}"
-        proc = run_dotpaint("run", "--gamma", "-10", "--seed", "7", "--drawing", str(FIXTURES / "three_dots.csv"),
-                            "--instance", str(instance), "--out", str(out), "--quiet", "--no-plots")
+    """The same seed twice, at once: each run's processes compete with the other's (and the suite's) for the
+    cores, so their timing differs; the dots may not."""
+    procs = run_dotpaint_all([["run", "--gamma", "-10", "--seed", "7", "--drawing", str(FIXTURES / "three_dots.csv"),
+                               "--instance", str(instance), "--out", str(tmp_path / f"r{instance}"), "--quiet",
+                               "--no-plots"] for instance in (4, 5)])
+    for proc in procs:
         assert proc.returncode == 0, proc.stderr
-        outs.append((out / "dots.csv").read_text())
-    assert outs[0] == outs[1]
+    assert (tmp_path / "r4" / "dots.csv").read_text() == (tmp_path / "r5" / "dots.csv").read_text()
 
 
 def test_bad_drawing_fails_cleanly_and_writes_nothing(tmp_path):
