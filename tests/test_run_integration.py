@@ -15,12 +15,21 @@ LEVER_ARM_M = 0.30  # pad centre + radius: the paper's estimate absorbs it into 
 
 
 @pytest.fixture(scope="module")
-def short_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("run")
-    proc = run_dotpaint("run", "--scenario", "flat", "--gamma", "10", "--localization", "gt", "--estimator", "paper",
-                        "--seed", "1", "--drawing", str(FIXTURES / "short_drawing.csv"), "--instance", "3",
-                        "--out", str(out), "--quiet")
-    return proc, out
+def short_runs(tmp_path_factory):
+    """The short drawing at 10 degrees with the paper's estimator (plots on) and, at the same time, without
+    estimation (no plots): {estimator: (process, run folder)}."""
+    root = tmp_path_factory.mktemp("run")
+    common = ["run", "--scenario", "flat", "--gamma", "10", "--localization", "gt", "--seed", "1",
+              "--drawing", str(FIXTURES / "short_drawing.csv"), "--quiet"]
+    procs = run_dotpaint_all([[*common, "--estimator", "paper", "--instance", "3", "--out", str(root / "paper")],
+                              [*common, "--estimator", "none", "--instance", "7", "--out", str(root / "none"),
+                               "--no-plots"]])
+    return {"paper": (procs[0], root / "paper"), "none": (procs[1], root / "none")}
+
+
+@pytest.fixture(scope="module")
+def short_run(short_runs):
+    return short_runs["paper"]
 
 
 @on_fixture_worker
@@ -72,11 +81,9 @@ def test_bad_drawing_fails_cleanly_and_writes_nothing(tmp_path):
 
 
 @on_fixture_worker
-def test_no_estimation_misses_by_more_at_ten_degrees(short_run, tmp_path):
-    _, out_paper = short_run
-    out = tmp_path / "none"
-    proc = run_dotpaint("run", "--gamma", "10", "--estimator", "none", "--seed", "1", "--drawing",
-                        str(FIXTURES / "short_drawing.csv"), "--instance", "7", "--out", str(out), "--quiet", "--no-plots")
+def test_no_estimation_misses_by_more_at_ten_degrees(short_runs):
+    _, out_paper = short_runs["paper"]
+    proc, out = short_runs["none"]
     assert proc.returncode == 0, proc.stderr
     none = json.loads((out / "report.json").read_text())["rmse_cm"]
     paper = json.loads((out_paper / "report.json").read_text())["rmse_cm"]
