@@ -75,8 +75,8 @@ class PaintMission(SortieLifecycle):
             phase.RETREAT: self._tick_retreat, phase.DEPART: self._tick_depart, phase.SORTIE_END: self._tick_sortie_end,
             phase.SWAP: self._tick_swap, phase.RETURN: self._tick_return,
         }
-        self._home_phase = MissionPhase.RETURN  # where a departure from the wall leads
-        self._depart_direction = np.zeros(3)  # and the approach line it backs off along
+        self._after_departure = MissionPhase.RETURN  # where a departure from the wall leads
+        self._departure_ref_w = np.zeros(3)  # the dot whose approach line it backs off along
 
     # -- inputs --------------------------------------------------------------
     def load(self, plan: list[PlannedDot]) -> None:
@@ -208,9 +208,12 @@ class PaintMission(SortieLifecycle):
     def _waiting_point(self) -> np.ndarray:
         return waiting_point(self.estimator, self._ref(), self.config.standoff_m)
 
-    def _travelled(self, position_rho_m: np.ndarray) -> float:
-        """How far ``position_rho_m`` is along the approach line from the waiting point."""
-        return float((position_rho_m - self._waiting_point()) @ self.estimator.approach_direction_rho(self._ref()))
+    def _travelled(self, position_rho_m: np.ndarray, ref_w: np.ndarray | None = None) -> float:
+        """How far ``position_rho_m`` is along the approach line from the waiting point (of the current dot, or
+        of the dot ``ref_w``): > 0 nearer the wall."""
+        ref = self._ref() if ref_w is None else ref_w
+        return float((position_rho_m - waiting_point(self.estimator, ref, self.config.standoff_m))
+                     @ self.estimator.approach_direction_rho(ref))
 
     def _start_point(self) -> np.ndarray:
         """Where the approach starts: the waiting point, or on its line nearer the wall after an abort."""

@@ -10,7 +10,6 @@ from pymavlink.dialects.v20 import common as mavlink
 from dotpaint.bus import MissionPhase
 from dotpaint.px4 import Px4Mode
 from mission.actions import Outcome
-from mission.approach import waiting_point
 from mission.vehicle_state import LANDED_IN_AIR, LANDED_ON_GROUND
 
 
@@ -38,14 +37,14 @@ class SortieLifecycle:
             self.actions.takeoff(now_s)  # already so: done without a command
         elif v.armed and v.landed_state == LANDED_IN_AIR:
             if v.mode in (Px4Mode.RTL, Px4Mode.LAND):
-                self._go_home(now_s, MissionPhase.SORTIE_END if remaining else MissionPhase.RETURN)
+                self._go_home(now_s, self._home())
             else:
                 self._take_over(now_s)
         elif v.armed:
             if remaining and v.battery_fraction >= self.config.return_battery_fraction:
                 self._take_off(now_s)
             else:
-                self._go_home(now_s, MissionPhase.SORTIE_END if remaining else MissionPhase.RETURN)
+                self._go_home(now_s, self._home())
         elif not remaining:
             self._enter(MissionPhase.COMPLETE, now_s)
         elif v.battery_fraction < self.config.return_battery_fraction:
@@ -113,23 +112,26 @@ class SortieLifecycle:
         where it is before it flies home (as PX4's), and a climb beside the facade is drawn in by the air
         (seen: RTL asked 0.49 m from the wall at the end of a retreat, the pad (reach 0.30 m) touched it
         1.3 m higher, a stray mark)."""
-        direction = self.estimator.approach_direction_rho(ref_w)
-        start = waiting_point(self.estimator, ref_w, self.config.standoff_m)
-        inside_m = float((self.vehicle.position_rho_m - start) @ direction)
+        inside_m = self._travelled(self.vehicle.position_rho_m, ref_w)
         if inside_m <= self.config.arrive_tolerance_m:
             self._go_home(now_s, then)
             return
-        self._hold = self.vehicle.position_rho_m - inside_m * direction  # keeping the yaw of the hold
-        self._depart_direction = direction
-        self._home_phase = then
+        # onto the waiting points' plane, keeping the yaw of the hold
+        self._hold = self.vehicle.position_rho_m - inside_m * self.estimator.approach_direction_rho(ref_w)
+        self._departure_ref_w = ref_w
+        self._after_departure = then
         self._enter(MissionPhase.DEPART, now_s)
 
     def _tick_depart(self, now_s: float) -> None:
-        """Far enough once no nearer the wall than the hold: moving air holds no point to centimetres."""
+        """Far enough once no nearer the wall than the waiting plane: moving air holds no point to centimetres."""
         if self._interrupted(now_s):
             return
-        if float((self.vehicle.position_rho_m - self._hold) @ self._depart_direction) <= self.config.arrive_tolerance_m:
-            self._go_home(now_s, self._home_phase)
+        if self._travelled(self.vehicle.position_rho_m, self._departure_ref_w) <= self.config.arrive_tolerance_m:
+            self._go_home(now_s, self._after_departure)
+
+    def _home(self) -> MissionPhase:
+        """Going home for a fresh pack while dots remain, else for good."""
+        return MissionPhase.SORTIE_END if self._first_unpainted() < len(self.plan) else MissionPhase.RETURN
 
     def _go_home(self, now_s: float, phase: MissionPhase) -> None:
         self._enter(phase, now_s)
@@ -155,12 +157,12 @@ class SortieLifecycle:
             return False
         self.detector.disarm()
         if mode in (Px4Mode.RTL, Px4Mode.LAND):
-            if self._first_unpainted() < len(self.plan):
-                self.message = f"autopilot {mode.name} with dot {self.current} to paint: resuming after a battery swap"
-                self._go_home(now_s, MissionPhase.SORTIE_END)
-            else:  # seen: a LAND failsafe while leaving the wall after the last dot used to fly a second, empty sortie
-                self.message = f"autopilot {mode.name} after the last dot: following it home"
-                self._go_home(now_s, MissionPhase.RETURN)
+            # seen: a LAND failsafe while leaving the wall after the last dot used to fly a second, empty sortie
+            home = self._home()
+            self.message = (f"autopilot {mode.name} with dot {self.current} to paint: resuming after a battery swap"
+                            if home == MissionPhase.SORTIE_END
+                            else f"autopilot {mode.name} after the last dot: following it home")
+            self._go_home(now_s, home)
         else:
             self.message = f"autopilot {mode.name if mode else 'left OFFBOARD'} during dot {self.current}: taking over"
             self._take_over(now_s)

@@ -1,6 +1,7 @@
 """The painter itself: best's break-off of a spoiled approach (mission/painter.py ``_spoiled``) and the
-departure from the wall before going home (mission/sortie.py ``_leave_wall``), with a real estimator, vehicle state, MAVLink action encoder and zenoh publisher (a peer that listens and connects
-nowhere: no port); the vehicle's state is written as the autopilot's telemetry would set it."""
+departure from the wall before going home (mission/sortie.py ``_leave_wall``), with a real estimator,
+vehicle state, MAVLink action encoder and zenoh publisher (a peer that listens and connects nowhere: no
+port); the vehicle's state is written as the autopilot's telemetry would set it."""
 import numpy as np
 import pytest
 import zenoh
