@@ -12,16 +12,19 @@ from tools.results import rmse_cm_from_csv
 # the module fixture runs once, on one worker: the tests that use it go to that worker, the others anywhere
 on_fixture_worker = pytest.mark.xdist_group("test_segmented_walls")
 
-WIDE = str(FIXTURES / "wide_drawing.csv")  # 22 dots over the whole width: every segment is painted
+# 12 dots over the whole 3.4 m width, four on each segment of the paper's walls: enough to model every segment
+SEGMENTS = str(FIXTURES / "segments_drawing.csv")
+# 22 dots over the same width: walls of up to four segments (the random walls) get two columns or more on each
+WIDE = str(FIXTURES / "wide_drawing.csv")
 PAPER_WALLS = ["wall3-m10-0-p10", "wall3-m15-0-p15", "wall3-p10-0-p10", "wall3-m10-0-m10"]
 
 
-def run_all(*runs):
+def run_all(*runs, drawing=SEGMENTS):
     """Missions (out, scenario, estimator, instance, *extra) at once, in the ideal world (the estimators'
     exactness is the point here); their reports, each checked
     for every dot painted exactly once."""
     procs = run_dotpaint_all([["run", "--scenario", scenario, "--estimator", estimator, "--localization", "gt",
-                               "--drawing", WIDE, "--instance", str(instance), "--out", str(out), "--quiet", "--no-plots", "--ideal",
+                               "--drawing", drawing, "--instance", str(instance), "--out", str(out), "--quiet", "--no-plots", "--ideal",
                                *extra]
                               for out, scenario, estimator, instance, *extra in runs])
     reports = []
@@ -33,8 +36,8 @@ def run_all(*runs):
     return reports
 
 
-def run(out, scenario, estimator, instance, *extra):
-    return run_all((out, scenario, estimator, instance, *extra))[0]
+def run(out, scenario, estimator, instance, *extra, drawing=SEGMENTS):
+    return run_all((out, scenario, estimator, instance, *extra), drawing=drawing)[0]
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +59,9 @@ def test_best_paints_the_papers_walls_and_models_them(paper_walls_best, name):
 
 
 def test_fresco_unrolls_the_drawing_on_the_surface(tmp_path):
-    report = run(tmp_path, "wall3-m15-0-p15", "best", 44, "--projection", "fresco")
+    """The wide drawing: a fresco's targets hang on the estimated segment lengths (with the 12 dots this
+    run scored 2.07 cm)."""
+    report = run(tmp_path, "wall3-m15-0-p15", "best", 44, "--projection", "fresco", drawing=WIDE)
     assert report["projection"] == "fresco" and report["rmse_cm"] < 2.0
     refs = np.loadtxt(tmp_path / "dots.csv", delimiter=",", skiprows=1, usecols=(2, 3, 4), max_rows=30)
     assert np.min(refs[:, 0]) > -1.7  # unrolled on a bent wall: the ends come in, seen from the front
@@ -74,9 +79,10 @@ def test_paper_and_none_on_a_segmented_wall(tmp_path):
 @on_fixture_worker
 def test_best_generalises_to_random_walls(paper_walls_best, tmp_path):
     """Seeded random walls (2-4 segments, widths 0.8-2 m, angles within 20 deg, convex and concave
-    corners): best's RMSE stays within 1.5x of its mean on the paper's four walls."""
+    corners): best's RMSE stays within 1.5x of its mean on the paper's four walls.  The wide drawing:
+    with the 12 dots a segment of a four-segment wall may get a single column (seen: 1.42-1.57x)."""
     reference_cm = np.mean([report["rmse_cm"] for _, report in paper_walls_best.values()])
     paths = write_random_walls(tmp_path / "walls", count=2, seed=2024)
-    reports = run_all(*[(tmp_path / path.stem, str(path), "best", 47 + k) for k, path in enumerate(paths)])
+    reports = run_all(*[(tmp_path / path.stem, str(path), "best", 47 + k) for k, path in enumerate(paths)], drawing=WIDE)
     for path, report in zip(paths, reports):
         assert report["rmse_cm"] <= 1.5 * reference_cm, (path.read_text(), report["rmse_cm"], reference_cm)
