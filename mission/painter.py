@@ -66,6 +66,8 @@ class PaintMission(SortieLifecycle):
         self._hold_psi_rad = 0.0
         self._backing_off = False
         self._configure_hold: Setpoint | None = None
+        self._dot_began_battery: float | None = None  # the pack when the current dot's flight began
+        self._dot_cost_battery = 0.0  # what the last dot flown to its end drew from the pack (a fraction)
         self._config_step = 0
         self.reached: list[int] = []  # item seqs painted since the last tick (MISSION_ITEM_REACHED)
         phase = MissionPhase
@@ -195,6 +197,9 @@ class PaintMission(SortieLifecycle):
         if self._start_m > 0.0:  # an approach broken off: back past the start of the last stretch
             if self._travelled(self._aimed_position()) <= self._start_m:
                 self.detector.disarm()
+                if not self._pack_keeps_reserve():  # the stretch flown again is part of the dot
+                    self._leave_wall(now_s, self._ref(), MissionPhase.SORTIE_END)
+                    return
                 self._settled_since = None
                 self._enter(MissionPhase.GOTO, now_s)
             return
@@ -243,17 +248,31 @@ class PaintMission(SortieLifecycle):
         return next((s.index for s in self.states if not s.painted), len(self.states))
 
     def _next_dot(self, now_s: float) -> None:
-        """The first unpainted dot in painting order, whatever happened since the last one."""
+        """The first unpainted dot in painting order, whatever happened since the last one.
+
+        A dot is begun only if the pack is expected to keep the return reserve after it, the next dot
+        costing what the last one did: with a pack small beside a dot (seen: 40 mAh, a dot 28-60 %) a dot begun
+        just above the reserve ran into the autopilot's battery failsafe, whose RTL climbs where it is,
+        beside the wall (stray marks)."""
         last_ref = self._ref()
+        battery = self.vehicle.battery_fraction
+        if self.phase == MissionPhase.RETREAT and self._dot_began_battery is not None:
+            self._dot_cost_battery = max(self._dot_began_battery - battery, 0.0)  # a dot flown to its end
+        self._dot_began_battery = None
         self.current = self._first_unpainted()
         self._start_m = 0.0  # from its waiting point
         if self.current >= len(self.plan):
             self._leave_wall(now_s, last_ref, MissionPhase.RETURN)
-        elif self.vehicle.battery_fraction < self.config.return_battery_fraction:
+        elif not self._pack_keeps_reserve():
             self._leave_wall(now_s, last_ref, MissionPhase.SORTIE_END)
         else:
+            self._dot_began_battery = battery
             self._settled_since = None
             self._enter(MissionPhase.GOTO, now_s)
+
+    def _pack_keeps_reserve(self) -> bool:
+        """Whether the pack is expected to hold the return reserve after one more dot costing what the last did."""
+        return self.vehicle.battery_fraction - self._dot_cost_battery >= self.config.return_battery_fraction
 
     def _on_contact(self, time_s: float) -> None:
         dot = self.plan[self.current]

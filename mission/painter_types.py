@@ -22,7 +22,7 @@ class PainterConfig:
     approach_overshoot_m: float = 0.8  # give up if this far past the expected contact
     imu_interval_us: int = 4000  # HIGHRES_IMU requested at 250 Hz
     position_interval_us: int = 20000
-    return_battery_fraction: float = 0.25  # go home for a fresh pack below this, between dots
+    return_battery_fraction: float = 0.25  # the reserve: go home for a fresh pack before a dot would take it below
     full_battery_fraction: float = 0.95  # a swapped pack
     swap_timeout_s: float = 900.0  # give up waiting for the crew
     aim_pad: bool = False  # aim the pad, not the centre of gravity, through the attitude (mission/pad_lever.py)

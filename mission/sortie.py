@@ -91,6 +91,7 @@ class SortieLifecycle:
         self._hold = self.vehicle.position_rho_m - self.config.retreat_distance_m * back
         self._hold_psi_rad = self.vehicle.psi_rad
         self._backing_off = back_off
+        self._dot_began_battery = None  # an interrupted dot says nothing about what a dot costs
         self.actions.clear()
         self._enter(MissionPhase.OFFBOARD, now_s)
 

@@ -30,8 +30,8 @@ def session():
 
 
 def _mission(session, localization: str = "gt", kind: str = "drawing", dots: int = 1,
-             sent: list | None = None) -> tuple[PaintMission, VehicleState]:
-    """``sent``: collects the MAVLink commands the painter sends."""
+             sent: list | None = None, battery: float = 1.0) -> tuple[PaintMission, VehicleState]:
+    """``sent``: collects the MAVLink commands the painter sends; ``battery``: the pack as the first dot begins."""
     vehicle = VehicleState(armed=True, mode=Px4Mode.OFFBOARD, battery_fraction=1.0, battery_seen=True)
     estimator = make_estimator("best", RigidEstimate(np.array([0.0, -1.1, 0.04]), 0.0, 0))
     send = (lambda msg: None) if sent is None else sent.append
@@ -40,7 +40,9 @@ def _mission(session, localization: str = "gt", kind: str = "drawing", dots: int
                            StatePublisher(session, "painter"), vehicle)
     mission.load([PlannedDot(i, kind, np.array([0.1 * i, 0.0, 1.5]), i) for i in range(dots)])
     mission.lever = None  # the pad is where the centre of gravity says (a level drone)
-    mission.phase = MissionPhase.GOTO
+    vehicle.battery_fraction = battery
+    mission._next_dot(0.0)
+    assert mission.phase == MissionPhase.GOTO
     return mission, vehicle
 
 
@@ -54,9 +56,9 @@ def _at(vehicle: VehicleState, mission: PaintMission, travelled_m: float, cross_
 
 
 def _approach(session, cross_m, velocity=(0.0, 0.3, 0.0), localization="gt", kind="drawing", dots=1,
-              sent=None) -> tuple[PaintMission, VehicleState]:
+              sent=None, battery=1.0) -> tuple[PaintMission, VehicleState]:
     """Settle at the waiting point, then be 1 cm inside the decision distance with ``cross_m`` off the line."""
-    mission, vehicle = _mission(session, localization, kind, dots, sent)
+    mission, vehicle = _mission(session, localization, kind, dots, sent, battery)
     for k in range(40):  # settle_time_s at the waiting point
         _at(vehicle, mission, 0.0, np.zeros(3), 0.02 * k)
     assert mission.phase == MissionPhase.APPROACH
@@ -181,3 +183,32 @@ def test_a_failsafe_landing_while_leaving_the_wall_flies_no_empty_sortie(session
     vehicle.time_s = 3.5
     mission.tick(3.5)
     assert mission.phase == home
+
+
+@pytest.mark.parametrize("left,phase", [(0.50, MissionPhase.GOTO), (0.40, MissionPhase.DEPART)], ids=["enough", "short"])
+def test_a_dot_is_begun_only_if_the_pack_keeps_the_reserve_after_it(session, left, phase):
+    """A dot that took the pack from 60 % to ``left``: the next, costing as much, is begun only if the pack
+    would still hold the 25 % reserve (seen with a 40 mAh pack: a dot begun at 26 % ran into the autopilot's
+    failsafe, whose RTL climbs beside the wall)."""
+    mission, vehicle = _approach(session, [0.0, 0.0, 0.0], dots=2, battery=0.60)
+    mission.imu(1.22, 0.5 * STANDARD_GRAVITY_MPS2)  # the touch
+    vehicle.battery_fraction = left
+    vehicle.set_position(mission._hold, np.zeros(3), 2.0)
+    vehicle.time_s = 2.0
+    mission.tick(2.0)
+    assert left > mission.config.return_battery_fraction and mission.phase == phase
+    if phase == MissionPhase.DEPART:
+        assert mission._after_departure == MissionPhase.SORTIE_END and not mission.states[1].painted
+
+
+def test_a_stretch_is_not_flown_again_below_the_reserve(session):
+    """A break-off is part of its dot: backing off from it with the pack below the reserve, the painter leaves the
+    wall for a fresh pack instead of flying the stretch again (seen: 13 % after a break-off, then the autopilot's
+    emergency landing)."""
+    mission, vehicle = _approach(session, [1.5 * PAD_DIAMETER_M / 2, 0.0, 0.0])
+    assert mission.phase == MissionPhase.RETREAT
+    vehicle.battery_fraction = 0.2
+    standoff, back = mission.config.standoff_m, mission.config.retreat_distance_m
+    _at(vehicle, mission, standoff - back - 0.02, np.zeros(3), 1.6)  # past the start of the last stretch
+    assert mission.phase == MissionPhase.DEPART and mission._after_departure == MissionPhase.SORTIE_END
+    assert not mission.states[0].painted
