@@ -256,8 +256,8 @@ class PaintMission(SortieLifecycle):
         beside the wall (stray marks)."""
         last_ref = self._ref()
         battery = self.vehicle.battery_fraction
-        if self.phase == MissionPhase.RETREAT and self._dot_began_battery is not None:
-            self._dot_cost_battery = max(self._dot_began_battery - battery, 0.0)  # a dot flown to its end
+        if self._dot_began_battery is not None:  # a dot flown to its end (a take-over forgets its start)
+            self._dot_cost_battery = max(self._dot_began_battery - battery, 0.0)
         self._dot_began_battery = None
         self.current = self._first_unpainted()
         self._start_m = 0.0  # from its waiting point
