@@ -197,8 +197,7 @@ class PaintMission(SortieLifecycle):
         if self._start_m > 0.0:  # an approach broken off: back past the start of the last stretch
             if self._travelled(self._aimed_position()) <= self._start_m:
                 self.detector.disarm()
-                if not self._pack_keeps_reserve():  # the stretch flown again is part of the dot
-                    self._leave_wall(now_s, self._ref(), MissionPhase.SORTIE_END)
+                if self._left_for_a_fresh_pack(now_s, self._ref()):  # the stretch flown again is part of the dot
                     return
                 self._settled_since = None
                 self._enter(MissionPhase.GOTO, now_s)
@@ -263,16 +262,18 @@ class PaintMission(SortieLifecycle):
         self._start_m = 0.0  # from its waiting point
         if self.current >= len(self.plan):
             self._leave_wall(now_s, last_ref, MissionPhase.RETURN)
-        elif not self._pack_keeps_reserve():
-            self._leave_wall(now_s, last_ref, MissionPhase.SORTIE_END)
-        else:
+        elif not self._left_for_a_fresh_pack(now_s, last_ref):
             self._dot_began_battery = battery
             self._settled_since = None
             self._enter(MissionPhase.GOTO, now_s)
 
-    def _pack_keeps_reserve(self) -> bool:
-        """Whether the pack is expected to hold the return reserve after one more dot costing what the last did."""
-        return self.vehicle.battery_fraction - self._dot_cost_battery >= self.config.return_battery_fraction
+    def _left_for_a_fresh_pack(self, now_s: float, ref_w: np.ndarray) -> bool:
+        """The one place a sortie ends for the reserve: when one more dot costing what the last did would take
+        the pack below the return reserve, leave the wall (``ref_w``: the dot beside which it is) and say so."""
+        if self.vehicle.battery_fraction - self._dot_cost_battery >= self.config.return_battery_fraction:
+            return False
+        self._leave_wall(now_s, ref_w, MissionPhase.SORTIE_END)
+        return True
 
     def _on_contact(self, time_s: float) -> None:
         dot = self.plan[self.current]
