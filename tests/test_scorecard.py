@@ -87,3 +87,15 @@ def test_kept_runs_carry_their_files_and_a_campaign_resumes_from_them(tmp_path):
     assert scorecard.restore_kept_runs(kept / "table1", elsewhere) == 2 and scorecard.restore_kept_runs(kept / "table1", elsewhere) == 0
     assert campaign.finished(elsewhere, row, "none+gt", 1)["rmse_cm"] == 4.8
     assert campaign.finished(elsewhere, row, "none+gt", 2) is None
+
+
+def test_each_cell_says_which_code_made_its_runs():
+    """A card merged from several campaigns names, per cell, HEAD's run code or the commits that made it."""
+    from tools.provenance import code_provenance
+    head = {**_result("+0", "none+gt", 4.8, 1), "provenance": code_provenance()}
+    results = {1: [head, _result("+0", "none+gt", 4.9, 2), _result("+0", "paper+gt", 5.6, 1),
+                   _result("+0", "best+gt", 1.7, 1)], 2: []}
+    rows = {line.split(" | ")[2]: line for line in render(results).splitlines() if line.startswith("| 1 | +0 |")}
+    assert "| ✓ | HEAD ×1, abc ×1 |" in rows["none+gt"] and "| ✓ | abc |" in rows["paper+gt"]
+    best = next(line for line in render(results).splitlines() if line.startswith("| 1 | +0 | 1.7"))
+    assert best.endswith("| abc / n/a |")

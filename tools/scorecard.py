@@ -10,6 +10,7 @@ error at the contacts, which no contact observes.
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import math
 import os
@@ -21,6 +22,7 @@ from pathlib import Path
 from dotpaint.airframe import PAD_REACH_M
 from tools import campaign
 from tools.campaign import PAPER_TABLE_1, PAPER_TABLE_2, WALL3_ANGLES
+from tools.provenance import code_provenance, code_tree_sha256, same_code
 
 PAPER_CASES = ("paper+vo", "paper+gt", "none+gt")  # the paper's three columns, in its order
 WITHIN = 1.5
@@ -99,6 +101,25 @@ def reason(table: int, row_key, case: str, paper: float, calibration_cm: float,
     return "not explained"
 
 
+def run_code(runs: list[dict]) -> str:
+    """Which code made a cell's runs: ``HEAD`` (the run code of the tree that scores them) or the commits that
+    made them, commits of one run code joined by "=", with how many runs each when they differ: a mixed card
+    says so cell by cell."""
+    now = code_provenance()
+    classes: dict[str, set[str]] = collections.defaultdict(set)
+    counts: collections.Counter = collections.Counter()
+    for record in ((r.get("provenance") or {}) for r in runs):
+        commit = record.get("commit", "unknown")
+        key = "HEAD" if same_code(record, now) else (code_tree_sha256(commit) or commit)
+        classes[key].add("HEAD" if key == "HEAD" else commit[:7])
+        counts[key] += 1
+    labels = sorted(("=".join(sorted(classes[key])), count) for key, count in counts.items())
+    labels.sort(key=lambda label: label[0] != "HEAD")
+    if len(labels) == 1:
+        return labels[0][0]
+    return ", ".join(f"{label} ×{count}" for label, count in labels)
+
+
 def _paper_rows() -> list[tuple[int, object, str, tuple[float, float, float]]]:
     rows = [(1, g, f"{g:+d}", values) for g, values in PAPER_TABLE_1.items()]
     return rows + [(2, s, WALL3_ANGLES[s], values) for s, values in PAPER_TABLE_2.items()]
@@ -126,28 +147,29 @@ def render(results: dict[int, list[dict]]) -> str:
         return " †" if any(r["exit"] != 0 for r in runs(table, label, case)) else ""
 
     calibration_cm = _stats(values(1, "+0", "none+gt"))[0] or float("nan")
-    lines = ["| table | row | paper column | paper (cm) | ours (cm) | ratio | ×1.5 | reason for a miss |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| table | row | paper column | paper (cm) | ours (cm) | ratio | ×1.5 | run code | reason for a miss |",
+             "|---|---|---|---|---|---|---|---|---|"]
     best = ["| table | row | best+gt (cm) | best+vo (cm) | best+vo floor: tracker in-plane at contacts (cm) | "
-            "paper+vo (cm) | best+vo < paper+vo |", "|---|---|---|---|---|---|---|"]
+            "paper+vo (cm) | best+vo < paper+vo | run code: best+gt / best+vo |", "|---|---|---|---|---|---|---|---|"]
     hits = 0
     for table, key, label, paper_values in _paper_rows():
         for case, paper in zip(PAPER_CASES, paper_values):
             mean, text = _stats(values(table, label, case))
             if mean is None:
-                lines.append(f"| {table} | {label} | {case} | {paper} | n/a | | ✗ | no finished run |")
+                lines.append(f"| {table} | {label} | {case} | {paper} | n/a | | ✗ | | no finished run |")
                 continue
             ratio = mean / paper
             ok = within(ratio)
             hits += ok
             lines.append(f"| {table} | {label} | {case} | {paper} | {text}{dagger(table, label, case)} | {ratio:.2f} | "
-                         f"{'✓' if ok else '✗'} | "
+                         f"{'✓' if ok else '✗'} | {run_code(runs(table, label, case))} | "
                          f"{'' if ok else reason(table, key, case, paper, calibration_cm, delta_x(table, label, case))} |")
         best_gt, best_vo = _stats(values(table, label, "best+gt")), _stats(values(table, label, "best+vo"))
         floor = _stats(values(table, label, "best+vo", "localizer_in_wall_plane_rmse_cm"))[1]
         paper_vo = _stats(values(table, label, "paper+vo"))
         lead = ("n/a" if best_vo[0] is None or paper_vo[0] is None else "✓" if best_vo[0] < paper_vo[0] else "✗")
-        best.append(f"| {table} | {label} | {best_gt[1]} | {best_vo[1]} | {floor} | {paper_vo[1]} | {lead} |")
+        codes = " / ".join(run_code(runs(table, label, case)) or "n/a" for case in ("best+gt", "best+vo"))
+        best.append(f"| {table} | {label} | {best_gt[1]} | {best_vo[1]} | {floor} | {paper_vo[1]} | {lead} | {codes} |")
     everything = results[1] + results[2]
     head = ["# Scorecard: the paper's 27 cells (Tables 1 and 2) against ours", "",
             "Made by `python -m tools.scorecard`. " + campaign.provenance_line(everything), "",
