@@ -106,15 +106,15 @@ def run_code(runs: list[dict]) -> str:
     made them, commits of one run code joined by "=", with how many runs each when they differ: a mixed card
     says so cell by cell."""
     now = code_provenance()
-    classes: dict[str, set[str]] = collections.defaultdict(set)
-    counts: collections.Counter = collections.Counter()
+    commits_by_code: dict[str, list[str]] = collections.defaultdict(list)  # run code -> the commit of each run
     for record in ((r.get("provenance") or {}) for r in runs):
         commit = record.get("commit", "unknown")
-        key = "HEAD" if same_code(record, now) else (code_tree_sha256(commit) or commit)
-        classes[key].add("HEAD" if key == "HEAD" else commit[:7])
-        counts[key] += 1
-    labels = sorted(("=".join(sorted(classes[key])), count) for key, count in counts.items())
-    labels.sort(key=lambda label: label[0] != "HEAD")
+        if same_code(record, now):
+            commits_by_code["HEAD"].append("HEAD")
+        else:
+            commits_by_code[code_tree_sha256(commit) or commit].append(commit[:7])
+    labels = sorted((("=".join(sorted(set(commits))), len(commits)) for commits in commits_by_code.values()),
+                    key=lambda label: (label[0] != "HEAD", label[0]))
     if len(labels) == 1:
         return labels[0][0]
     return ", ".join(f"{label} ×{count}" for label, count in labels)
