@@ -38,16 +38,27 @@ def allocate_instance(first: int, count: int) -> Iterator[int]:
         except BlockingIOError:
             os.close(fd)
             continue
+        _name_holder(fd, f"{os.getpid()}\n")  # at once: a killed holder's pid may still be there
         try:
             check_free(list(instance_ports(instance).values()), instance)
         except PortInUse:
-            os.close(fd)
+            _release(fd)
             continue
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()}\n".encode())
         try:
             yield instance
         finally:
-            os.close(fd)  # closing the last descriptor releases the lock
+            _release(fd)
         return
     raise NoFreeInstance(f"no free vehicle instance in {first}..{first + count - 1} on this host")
+
+
+def _name_holder(fd: int, text: str) -> None:
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, text.encode(), 0)
+
+
+def _release(fd: int) -> None:
+    """Empty the file, then close it (closing the last descriptor releases the lock): a file that is locked
+    and names a pid names its holder."""
+    _name_holder(fd, "")
+    os.close(fd)
