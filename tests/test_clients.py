@@ -27,6 +27,10 @@ def vehicle(tmp_path_factory):
     proc.wait(10)
 
 
+def _near(value: tuple[float, ...], target: tuple[float, ...], tolerance: float) -> bool:
+    return all(abs(v - t) <= tolerance for v, t in zip(value, target))
+
+
 async def wait_for(agen_factory, predicate, timeout_s: float):
     async def scan():
         async for value in agen_factory():
@@ -65,13 +69,14 @@ def test_mavsdk_flies_arm_takeoff_offboard_rtl(vehicle):
             await offboard.set_position_ned(PositionNedYaw(1.0, 0.5, -2.0, 0.0))
             await offboard.start()
             await wait_for(tel.subscribe_flight_mode, lambda m: m == FlightMode.OFFBOARD, 3)
-            await asyncio.sleep(7.0 / SPEED)  # 7 s of flight
-            pv = await wait_for(tel.subscribe_position_velocity_ned, lambda p: True, 2)
-            assert (pv.position.north_m, pv.position.east_m, pv.position.down_m) == pytest.approx((1.0, 0.5, -2.0), abs=0.1)
+            # outcomes, not windows: how much flight a wall-clock second holds depends on the machine's load
+            pv = await wait_for(tel.subscribe_position_velocity_ned, lambda p: _near(
+                (p.position.north_m, p.position.east_m, p.position.down_m), (1.0, 0.5, -2.0), 0.1)
+                and _near((p.velocity.north_m_s, p.velocity.east_m_s, p.velocity.down_m_s), (0.0, 0.0, 0.0), 0.05), 20)
             await offboard.set_velocity_ned(VelocityNedYaw(0.0, -0.5, 0.0, 0.0))
-            await asyncio.sleep(2.0 / SPEED)
-            pv = await wait_for(tel.subscribe_position_velocity_ned, lambda p: True, 2)
-            assert pv.velocity.east_m_s == pytest.approx(-0.5, abs=0.1)
+            pv = await wait_for(tel.subscribe_position_velocity_ned, lambda p: _near(
+                (p.velocity.north_m_s, p.velocity.east_m_s, p.velocity.down_m_s), (0.0, -0.5, 0.0), 0.1), 10)
+            assert abs(pv.position.down_m + 2.0) < 0.1  # at its height while it moves
             await offboard.stop()
             await action.return_to_launch()
             await wait_for(tel.subscribe_flight_mode, lambda m: m == FlightMode.RETURN_TO_LAUNCH, 3)
