@@ -292,7 +292,7 @@ class PaintMission(SortieLifecycle):
         # with the contact: a mission computer that stalls now must not leave the vehicle pushing.
         self._hold_psi_rad = self.estimator.yaw_reference_rad(dot.ref_w)
         back = self.estimator.approach_direction_rho(dot.ref_w)
-        self._hold = contact - self.config.retreat_distance_m * back
+        self._hold = contact - self._back_off_m() * back
         self.phase = MissionPhase.RETREAT
         self.send_now(time_s, self._setpoint())
         estimate = self.estimator.add_contact(dot.ref_w, contact, state.contact_psi_rad)
@@ -303,6 +303,15 @@ class PaintMission(SortieLifecycle):
         if dot.item_seq is not None:
             self.reached.append(dot.item_seq)
         self._enter(MissionPhase.RETREAT, time_s)
+
+    def _back_off_m(self) -> float:
+        """How far to back off from a touch before heading for the next dot: ``retreat_distance_m`` once two
+        contacts have measured the wall's angle, the standoff before.  The first transit (the registration dot's,
+        across the whole drawing by design) is flown on a wall whose angle only the placement says: at +15 deg
+        its 4 m closed the 0.3 m retreat to 11 cm between pad and wall (gt) and to a touch (vo: three stray
+        marks on the way), so it starts from the waiting line instead."""
+        contacts = sum(1 for s in self.states if s.painted)
+        return self.config.retreat_distance_m if contacts >= 2 else self.config.standoff_m
 
     def _refresh_targets(self) -> None:
         for s, d in zip(self.states, self.plan):

@@ -30,15 +30,18 @@ def session():
 
 
 def _mission(session, localization: str = "gt", kind: str = "drawing", dots: int = 1,
-             sent: list | None = None, battery: float = 1.0) -> tuple[PaintMission, VehicleState]:
-    """``sent``: collects the MAVLink commands the painter sends; ``battery``: the pack as the first dot begins."""
+             sent: list | None = None, battery: float = 1.0, painted_before: int = 0) -> tuple[PaintMission, VehicleState]:
+    """``sent``: collects the MAVLink commands the painter sends; ``battery``: the pack as the first dot begins;
+    ``painted_before``: dots already painted before the ``dots`` to fly (the plan's first ones)."""
     vehicle = VehicleState(armed=True, mode=Px4Mode.OFFBOARD, battery_fraction=1.0, battery_seen=True)
     estimator = make_estimator("best", RigidEstimate(np.array([0.0, -1.1, 0.04]), 0.0, 0))
     send = (lambda msg: None) if sent is None else sent.append
     mission = PaintMission(painter_config("best", localization), estimator,
                            VehicleActions(send, new_parser(255, 191), vehicle),
                            StatePublisher(session, "painter"), vehicle)
-    mission.load([PlannedDot(i, kind, np.array([0.1 * i, 0.0, 1.5]), i) for i in range(dots)])
+    mission.load([PlannedDot(i, kind, np.array([0.1 * i, 0.0, 1.5]), i) for i in range(painted_before + dots)])
+    for state in mission.states[:painted_before]:
+        state.painted = True
     mission.lever = None  # the pad is where the centre of gravity says (a level drone)
     vehicle.battery_fraction = battery
     mission._next_dot(0.0)
@@ -56,9 +59,9 @@ def _at(vehicle: VehicleState, mission: PaintMission, travelled_m: float, cross_
 
 
 def _approach(session, cross_m, velocity=(0.0, 0.3, 0.0), localization="gt", kind="drawing", dots=1,
-              sent=None, battery=1.0) -> tuple[PaintMission, VehicleState]:
+              sent=None, battery=1.0, painted_before=0) -> tuple[PaintMission, VehicleState]:
     """Settle at the waiting point, then be 1 cm inside the decision distance with ``cross_m`` off the line."""
-    mission, vehicle = _mission(session, localization, kind, dots, sent, battery)
+    mission, vehicle = _mission(session, localization, kind, dots, sent, battery, painted_before)
     for k in range(40):  # settle_time_s at the waiting point
         _at(vehicle, mission, 0.0, np.zeros(3), 0.02 * k)
     assert mission.phase == MissionPhase.APPROACH
@@ -109,6 +112,19 @@ def test_a_touch_while_backing_off_is_the_dot_s_contact(session):
     assert mission.states[0].contact_rho is not None  # and the wall estimate was given it
 
 
+@pytest.mark.parametrize("painted_before,back_off", [(0, "standoff_m"), (1, "retreat_distance_m")],
+                         ids=["first touch", "second"])
+def test_before_two_contacts_a_touch_backs_off_to_the_waiting_line(session, painted_before, back_off):
+    """The first transit crosses the drawing on a wall whose angle no contact has measured: it starts from the
+    standoff; once two contacts have measured it, the short retreat is enough."""
+    mission, _ = _approach(session, [0.0, 0.0, 0.0], dots=2, painted_before=painted_before)
+    mission.imu(1.22, 0.5 * STANDARD_GRAVITY_MPS2)  # the touch
+    assert mission.phase == MissionPhase.RETREAT
+    contact = np.array(mission.states[painted_before].contact_rho)
+    direction = mission.estimator.approach_direction_rho(mission.plan[painted_before].ref_w)
+    assert np.allclose(contact - mission._hold, getattr(mission.config, back_off) * direction)
+
+
 def test_the_break_off_acts_on_every_wall_model_in_gt_only():
     assert painter_config("best", "gt").abort_cross_track_m == PAD_DIAMETER_M / 2
     assert painter_config("best", "vo").abort_cross_track_m is None
@@ -131,7 +147,7 @@ def test_going_home_from_a_retreat_backs_off_to_the_waiting_distance_first(sessi
     """RTL climbs where it is: asked at the end of a retreat (0.3 m from the touch) it would climb beside the
     wall.  The painter first holds the waiting points' distance, straight back along the approach line."""
     sent = []
-    mission, vehicle = _approach(session, [0.0, 0.0, 0.0], dots=dots, sent=sent)
+    mission, vehicle = _approach(session, [0.0, 0.0, 0.0], dots=dots, sent=sent, painted_before=1)
     mission.imu(1.22, 0.5 * STANDARD_GRAVITY_MPS2)  # the touch
     assert mission.phase == MissionPhase.RETREAT
     vehicle.battery_fraction = battery
@@ -172,7 +188,7 @@ def test_going_home_from_the_waiting_distance_is_at_once(session):
 def test_a_failsafe_landing_while_leaving_the_wall_flies_no_empty_sortie(session, dots, home):
     """The autopilot's battery failsafe lands the drone while it backs off: with every dot painted the mission
     follows it home and completes (it used to wait for a fresh pack and fly a second sortie for nothing)."""
-    mission, vehicle = _approach(session, [0.0, 0.0, 0.0], dots=dots)
+    mission, vehicle = _approach(session, [0.0, 0.0, 0.0], dots=dots, painted_before=1)
     mission.imu(1.22, 0.5 * STANDARD_GRAVITY_MPS2)
     vehicle.battery_fraction = 0.1
     vehicle.set_position(mission._hold, np.zeros(3), 2.0)
@@ -190,7 +206,7 @@ def test_a_dot_is_begun_only_if_the_pack_keeps_the_reserve_after_it(session, lef
     """A dot that took the pack from 60 % to ``left``: the next, costing as much, is begun only if the pack
     would still hold the 25 % reserve (seen with a 40 mAh pack: a dot begun at 26 % ran into the autopilot's
     failsafe, whose RTL climbs beside the wall)."""
-    mission, vehicle = _approach(session, [0.0, 0.0, 0.0], dots=2, battery=0.60)
+    mission, vehicle = _approach(session, [0.0, 0.0, 0.0], dots=2, battery=0.60, painted_before=1)
     mission.imu(1.22, 0.5 * STANDARD_GRAVITY_MPS2)  # the touch
     vehicle.battery_fraction = left
     vehicle.set_position(mission._hold, np.zeros(3), 2.0)
@@ -198,7 +214,7 @@ def test_a_dot_is_begun_only_if_the_pack_keeps_the_reserve_after_it(session, lef
     mission.tick(2.0)
     assert left > mission.config.return_battery_fraction and mission.phase == phase
     if phase == MissionPhase.DEPART:
-        assert mission._after_departure == MissionPhase.SORTIE_END and not mission.states[1].painted
+        assert mission._after_departure == MissionPhase.SORTIE_END and not mission.states[-1].painted
 
 
 def test_a_stretch_is_not_flown_again_below_the_reserve(session):
