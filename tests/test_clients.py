@@ -27,10 +27,6 @@ def vehicle(tmp_path_factory):
     proc.wait(10)
 
 
-def _near(value: tuple[float, ...], target: tuple[float, ...], tolerance: float) -> bool:
-    return all(abs(v - t) <= tolerance for v, t in zip(value, target))
-
-
 async def wait_for(agen_factory, predicate, timeout_s: float):
     async def scan():
         async for value in agen_factory():
@@ -70,12 +66,12 @@ def test_mavsdk_flies_arm_takeoff_offboard_rtl(vehicle):
             await offboard.start()
             await wait_for(tel.subscribe_flight_mode, lambda m: m == FlightMode.OFFBOARD, 3)
             # outcomes, not windows: how much flight a wall-clock second holds depends on the machine's load
-            pv = await wait_for(tel.subscribe_position_velocity_ned, lambda p: _near(
-                (p.position.north_m, p.position.east_m, p.position.down_m), (1.0, 0.5, -2.0), 0.1)
-                and _near((p.velocity.north_m_s, p.velocity.east_m_s, p.velocity.down_m_s), (0.0, 0.0, 0.0), 0.05), 20)
+            pv = await wait_for(tel.subscribe_position_velocity_ned, lambda p: (
+                (p.position.north_m, p.position.east_m, p.position.down_m) == pytest.approx((1.0, 0.5, -2.0), abs=0.1)
+                and (p.velocity.north_m_s, p.velocity.east_m_s, p.velocity.down_m_s) == pytest.approx((0.0,) * 3, abs=0.05)), 20)
             await offboard.set_velocity_ned(VelocityNedYaw(0.0, -0.5, 0.0, 0.0))
-            pv = await wait_for(tel.subscribe_position_velocity_ned, lambda p: _near(
-                (p.velocity.north_m_s, p.velocity.east_m_s, p.velocity.down_m_s), (0.0, -0.5, 0.0), 0.1), 10)
+            pv = await wait_for(tel.subscribe_position_velocity_ned, lambda p: (
+                (p.velocity.north_m_s, p.velocity.east_m_s, p.velocity.down_m_s) == pytest.approx((0.0, -0.5, 0.0), abs=0.1)), 10)
             assert abs(pv.position.down_m + 2.0) < 0.1  # at its height while it moves
             await offboard.stop()
             await action.return_to_launch()

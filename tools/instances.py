@@ -60,5 +60,5 @@ def _name_holder(fd: int, text: str) -> None:
 def _release(fd: int) -> None:
     """Empty the file, then close it (closing the last descriptor releases the lock): a file that is locked
     and names a pid names its holder."""
-    _name_holder(fd, "")
+    os.ftruncate(fd, 0)
     os.close(fd)
