@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from autopilot.hal import AirframeParams, PoseSample
@@ -68,90 +69,103 @@ def quad_x_allocation(airframe: AirframeParams) -> np.ndarray:
 class MulticopterController:
     """Turns a :class:`Setpoint` and the current state into motor commands.
 
-    The cascade runs at 250 Hz on 3-vectors: it is written in plain float
-    arithmetic, which costs a tenth of the same steps as small numpy arrays.
+    The cascade runs at 250 Hz on 3-vectors: it is one compiled call
+    (:func:`_cascade`) on plain floats, in the order of the steps below.
     """
 
     def __init__(self, airframe: AirframeParams, gains: ControlGains | None = None):
         self.airframe = airframe
         self.gains = gains or ControlGains()
-        self._mix = np.linalg.inv(quad_x_allocation(airframe)).tolist()
+        self._mix = np.ascontiguousarray(np.linalg.inv(quad_x_allocation(airframe)))
         self._inertia = tuple(float(v) for v in airframe.inertia_kgm2)
-        self._vel_integral = (0.0, 0.0, 0.0)
+        self._vel_integral = np.zeros(3)
         self.set_gains(self.gains)
 
     def set_gains(self, gains: ControlGains) -> None:
         self.gains = gains
-        self._rate_torque_p = tuple(i * p for i, p in zip(self._inertia, gains.rate_p))
+        rate_torque_p = tuple(i * p for i, p in zip(self._inertia, gains.rate_p))
+        self._gains = np.array([*gains.pos_p, *gains.vel_p, *gains.vel_i, *gains.att_p, *rate_torque_p,
+                                gains.max_vel_xy_mps, gains.max_vel_up_mps, gains.max_vel_down_mps,
+                                gains.max_tilt_rad, gains.vel_i_limit_mps2])
 
     def reset(self) -> None:
-        self._vel_integral = (0.0, 0.0, 0.0)
-
-    def velocity_command(self, sp: Setpoint, pose: PoseSample) -> Vec3:
-        g = self.gains
-        vx, vy, vz = (0.0, 0.0, 0.0) if sp.velocity_ned_mps is None else map(float, sp.velocity_ned_mps)
-        if sp.position_ned_m is not None:
-            (kx, ky, kz), (x, y, z) = g.pos_p, pose.position_ned_m.tolist()
-            px, py, pz = map(float, sp.position_ned_m)
-            vx, vy, vz = vx + kx * (px - x), vy + ky * (py - y), vz + kz * (pz - z)
-        xy = math.hypot(vx, vy)
-        if xy > g.max_vel_xy_mps:
-            scale = g.max_vel_xy_mps / xy
-            vx, vy = vx * scale, vy * scale
-        return vx, vy, min(max(vz, -g.max_vel_up_mps), g.max_vel_down_mps)
+        self._vel_integral[:] = 0.0
 
     def update(self, dt_s: float, sp: Setpoint, pose: PoseSample, gyro_frd: np.ndarray) -> ControlOutput:
-        g, af = self.gains, self.airframe
-        sx, sy, sz = self.velocity_command(sp, pose)
-        vx, vy, vz = pose.velocity_ned_mps.tolist()
-        ex, ey, ez = sx - vx, sy - vy, sz - vz
-        lim = g.vel_i_limit_mps2
-        (kix, kiy, kiz), (ix, iy, iz) = g.vel_i, self._vel_integral
-        ix = min(max(ix + kix * ex * dt_s, -lim), lim)
-        iy = min(max(iy + kiy * ey * dt_s, -lim), lim)
-        iz = min(max(iz + kiz * ez * dt_s, -lim), lim)
-        self._vel_integral = (ix, iy, iz)
-        kpx, kpy, kpz = g.vel_p
-        ax, ay, az = kpx * ex + ix, kpy * ey + iy, kpz * ez + iz
-        max_xy = STANDARD_GRAVITY_MPS2 * math.tan(g.max_tilt_rad)
-        xy = math.hypot(ax, ay)
-        if xy > max_xy:
-            ax, ay = ax * max_xy / xy, ay * max_xy / xy
-        az = min(az, 0.8 * STANDARD_GRAVITY_MPS2)  # never command free fall
-        m = af.mass_kg
-        fx, fy, fz = m * ax, m * ay, m * (az - STANDARD_GRAVITY_MPS2)
-        fn = math.sqrt(fx * fx + fy * fy + fz * fz)
-        zd = (-fx / fn, -fy / fn, -fz / fn)  # desired body z (down) axis
         r = pose.r_ned_from_frd
         yaw = sp.yaw_rad if sp.yaw_rad is not None else frames.yaw_of_rotmat(r)
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r.tolist()
-        thrust = max(0.0, -(fx * r02 + fy * r12 + fz * r22))
-        xc = (math.cos(yaw), math.sin(yaw), 0.0)
-        yd = _unit(_cross(zd, xc))
-        xd = _cross(yd, zd)
-        # att_err = vee(R_des^T R - R^T R_des) / 2, with e_ij = (column i of R_des) . (column j of R)
-        e01 = xd[0] * r01 + xd[1] * r11 + xd[2] * r21
-        e02 = xd[0] * r02 + xd[1] * r12 + xd[2] * r22
-        e10 = yd[0] * r00 + yd[1] * r10 + yd[2] * r20
-        e12 = yd[0] * r02 + yd[1] * r12 + yd[2] * r22
-        e20 = zd[0] * r00 + zd[1] * r10 + zd[2] * r20
-        e21 = zd[0] * r01 + zd[1] * r11 + zd[2] * r21
-        kax, kay, kaz = g.att_p
-        rate_x, rate_y = -kax * (0.5 * (e21 - e12)), -kay * (0.5 * (e02 - e20))
-        rate_z = -kaz * (0.5 * (e10 - e01)) + sp.yaw_rate_radps
-        wx, wy, wz = gyro_frd.tolist()
-        kx, ky, kz = self._rate_torque_p
-        tx, ty, tz = kx * (rate_x - wx), ky * (rate_y - wy), kz * (rate_z - wz)
-        full = af.max_thrust_per_motor_n
-        motors = tuple([min(max((a * thrust + b * tx + c * ty + d * tz) / full, 0.0), 1.0)
-                        for a, b, c, d in self._mix])
-        return ControlOutput(motors=motors, thrust_n=thrust, acc_sp_ned=(ax, ay, az))
+        out = _cascade(dt_s, _NO_VECTOR if sp.position_ned_m is None else sp.position_ned_m,
+                       _ZERO_VECTOR if sp.velocity_ned_mps is None else sp.velocity_ned_mps,
+                       float(yaw), float(sp.yaw_rate_radps), pose.position_ned_m, pose.velocity_ned_mps, r, gyro_frd,
+                       self._gains, self._vel_integral, self._mix, self.airframe.mass_kg,
+                       self.airframe.max_thrust_per_motor_n)
+        return ControlOutput(motors=out[:4], thrust_n=out[4], acc_sp_ned=out[5:])
 
 
-def _cross(a: tuple[float, float, float], b: tuple[float, float, float]) -> tuple[float, float, float]:
+_NO_VECTOR = np.full(3, np.nan)  # a setpoint without a position
+_ZERO_VECTOR = np.zeros(3)  # ... without a velocity feed-forward
+
+
+@numba.njit(cache=True)
+def _cascade(dt_s, sp_position, sp_velocity, yaw, yaw_rate, position, velocity, r, gyro, gains, integral, mix,
+             mass_kg, full_thrust_n):
+    """P position, PID velocity, geometric attitude, P rate, quad-X mix: (4 motors, thrust, 3 acceleration).
+
+    ``gains``: pos_p, vel_p, vel_i, att_p, rate torque p (3 each), then max xy / up / down speed, max tilt
+    and the velocity integral's limit.  ``integral`` is updated in place.  NaN ``sp_position``: no position.
+    """
+    vx, vy, vz = sp_velocity[0], sp_velocity[1], sp_velocity[2]
+    if not math.isnan(sp_position[0]):
+        vx = vx + gains[0] * (sp_position[0] - position[0])
+        vy = vy + gains[1] * (sp_position[1] - position[1])
+        vz = vz + gains[2] * (sp_position[2] - position[2])
+    max_xy_mps = gains[15]
+    xy = math.hypot(vx, vy)
+    if xy > max_xy_mps:
+        scale = max_xy_mps / xy
+        vx, vy = vx * scale, vy * scale
+    sx, sy, sz = vx, vy, min(max(vz, -gains[16]), gains[17])
+    ex, ey, ez = sx - velocity[0], sy - velocity[1], sz - velocity[2]
+    lim = gains[19]
+    ix = min(max(integral[0] + gains[6] * ex * dt_s, -lim), lim)
+    iy = min(max(integral[1] + gains[7] * ey * dt_s, -lim), lim)
+    iz = min(max(integral[2] + gains[8] * ez * dt_s, -lim), lim)
+    integral[0], integral[1], integral[2] = ix, iy, iz
+    ax, ay, az = gains[3] * ex + ix, gains[4] * ey + iy, gains[5] * ez + iz
+    max_acc_xy = STANDARD_GRAVITY_MPS2 * math.tan(gains[18])
+    xy = math.hypot(ax, ay)
+    if xy > max_acc_xy:
+        ax, ay = ax * max_acc_xy / xy, ay * max_acc_xy / xy
+    az = min(az, 0.8 * STANDARD_GRAVITY_MPS2)  # never command free fall
+    fx, fy, fz = mass_kg * ax, mass_kg * ay, mass_kg * (az - STANDARD_GRAVITY_MPS2)
+    fn = math.sqrt(fx * fx + fy * fy + fz * fz)
+    zd = (-fx / fn, -fy / fn, -fz / fn)  # desired body z (down) axis
+    thrust = max(0.0, -(fx * r[0, 2] + fy * r[1, 2] + fz * r[2, 2]))
+    yd = _unit(_cross(zd, (math.cos(yaw), math.sin(yaw), 0.0)))
+    xd = _cross(yd, zd)
+    # att_err = vee(R_des^T R - R^T R_des) / 2, with e_ij = (column i of R_des) . (column j of R)
+    e01 = xd[0] * r[0, 1] + xd[1] * r[1, 1] + xd[2] * r[2, 1]
+    e02 = xd[0] * r[0, 2] + xd[1] * r[1, 2] + xd[2] * r[2, 2]
+    e10 = yd[0] * r[0, 0] + yd[1] * r[1, 0] + yd[2] * r[2, 0]
+    e12 = yd[0] * r[0, 2] + yd[1] * r[1, 2] + yd[2] * r[2, 2]
+    e20 = zd[0] * r[0, 0] + zd[1] * r[1, 0] + zd[2] * r[2, 0]
+    e21 = zd[0] * r[0, 1] + zd[1] * r[1, 1] + zd[2] * r[2, 1]
+    rate_x, rate_y = -gains[9] * (0.5 * (e21 - e12)), -gains[10] * (0.5 * (e02 - e20))
+    rate_z = -gains[11] * (0.5 * (e10 - e01)) + yaw_rate
+    tx = gains[12] * (rate_x - gyro[0])
+    ty = gains[13] * (rate_y - gyro[1])
+    tz = gains[14] * (rate_z - gyro[2])
+    m = [min(max((mix[k, 0] * thrust + mix[k, 1] * tx + mix[k, 2] * ty + mix[k, 3] * tz) / full_thrust_n, 0.0), 1.0)
+         for k in range(4)]
+    return m[0], m[1], m[2], m[3], thrust, ax, ay, az
+
+
+@numba.njit(cache=True)
+def _cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-def _unit(v: tuple[float, float, float]) -> tuple[float, float, float]:
+@numba.njit(cache=True)
+def _unit(v):
     n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
     return (v[0] / n, v[1] / n, v[2] / n)

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy import linalg
 
@@ -116,37 +117,45 @@ class DrydenTurbulence:
         # start in the stationary distribution: no settling transient at take-off
         p = linalg.solve_discrete_lyapunov(f, g @ g.T)
         x = np.linalg.cholesky(p + 1e-15 * np.eye(len(p))) @ rng.normal(size=len(p))
-        self._x = x.tolist()
-        self._f, self._g, self._c = float(f[0, 0]), float(g[0, 0]), float(c[0, 0])  # u: first order
-        self._f2 = (f[1:3, 1:3].tolist(), f[3:5, 3:5].tolist())  # v, w: second order
-        self._g2 = (g[1:3, 1:3].tolist(), g[3:5, 3:5].tolist())
-        self._c2 = (c[1, 1:3].tolist(), c[2, 3:5].tolist())
-        self.wind_w_mps = self._output()
+        self.state = x  # the filters' state, advanced in place
+        # u: first order (f, g, c); v, w: second order (F and G row by row, then C) -- see _dryden_step
+        self.coefficients = np.array([f[0, 0], g[0, 0], c[0, 0],
+                                      *f[1:3, 1:3].ravel(), *g[1:3, 1:3].ravel(), *c[1, 1:3],
+                                      *f[3:5, 3:5].ravel(), *g[3:5, 3:5].ravel(), *c[2, 3:5]])
+        self.wind_w_mps = _dryden_output(self.state, self.coefficients)
 
-    def _output(self) -> tuple[float, float, float]:
-        x = self._x
-        (cv0, cv1), (cw0, cw1) = self._c2
-        return self._c * x[0], cv0 * x[1] + cv1 * x[2], cw0 * x[3] + cw1 * x[4]
-
-    def step(self, n: list[float]) -> tuple[float, float, float]:
+    def step(self, n) -> tuple[float, float, float]:
         """Advance one period driven by ``n``: NOISE_WIDTH standard normal numbers."""
-        x = self._x
-        x0 = self._f * x[0] + self._g * n[0]
-        out = [x0]
-        for k, ((f00, f01), (f10, f11)), ((g00, g01), (g10, g11)) in zip((1, 3), self._f2, self._g2):
-            a, b, na, nb = x[k], x[k + 1], n[k], n[k + 1]
-            out += [(f00 * a + f01 * b) + (g00 * na + g01 * nb), (f10 * a + f11 * b) + (g10 * na + g11 * nb)]
-        self._x = out
-        self.wind_w_mps = self._output()
+        self.wind_w_mps = _dryden_step(self.state, self.coefficients, np.asarray(n, dtype=float))
         return self.wind_w_mps
 
 
+@numba.njit(cache=True)
+def _dryden_output(x, coef):
+    return coef[2] * x[0], coef[11] * x[1] + coef[12] * x[2], coef[21] * x[3] + coef[22] * x[4]
+
+
+@numba.njit(cache=True)
+def _dryden_step(x, coef, n):
+    """One period of the three shaping filters (x advanced in place); the gust (u, v, w)."""
+    x[0] = coef[0] * x[0] + coef[1] * n[0]
+    for k, base in ((1, 3), (3, 13)):  # v, w: x_k+1 = F x_k + G n_k, in that order of additions
+        a, b = x[k], x[k + 1]
+        f00, f01, f10, f11 = coef[base], coef[base + 1], coef[base + 2], coef[base + 3]
+        g00, g01, g10, g11 = coef[base + 4], coef[base + 5], coef[base + 6], coef[base + 7]
+        x[k] = (f00 * a + f01 * b) + (g00 * n[k] + g01 * n[k + 1])
+        x[k + 1] = (f10 * a + f11 * b) + (g10 * n[k] + g11 * n[k + 1])
+    return _dryden_output(x, coef)
+
+
+@numba.njit(cache=True)
 def ground_effect_factor(rotor_height_m: float, radius_m: float = ROTOR_RADIUS_M) -> float:
     """Thrust in ground effect over thrust out of it, Cheeseman & Bennett: 1 / (1 - (R / 4z)^2)."""
     z = max(rotor_height_m, GROUND_EFFECT_MIN_HEIGHT_RADII * radius_m)
     return 1.0 / (1.0 - (radius_m / (4.0 * z)) ** 2)
 
 
+@numba.njit(cache=True)
 def wall_suction_n(distance_m: float, thrust_n: float, coefficient: float, radius_m: float = ROTOR_RADIUS_M) -> float:
     """Force of one rotor toward a wall ``distance_m`` from its hub: c (R/d)^2 of its thrust (d >= R)."""
     d = max(distance_m, radius_m)
@@ -159,15 +168,22 @@ class WallDistance:
 
     def __init__(self, wall: WallGeometry):
         vertices = wall.vertices_xy()
-        self._segments = [(float(v[0]), float(v[1]), float(s.normal[0]), float(s.normal[1]),
-                           float(vertices[k + 1][0]))
-                          for k, (v, s) in enumerate(zip(vertices, wall.segments))]
+        # one row a segment: its first vertex (x, y), its normal (x, y), the x where it ends
+        self.segments = np.array([(v[0], v[1], s.normal[0], s.normal[1], vertices[k + 1][0])
+                                  for k, (v, s) in enumerate(zip(vertices, wall.segments))], dtype=float)
 
     def of(self, x_m: float, y_m: float) -> tuple[float, float, float]:
         """(distance, normal x, normal y) of the segment whose x-range holds ``x_m`` (the normal into the wall)."""
-        segment = next((s for s in self._segments if x_m <= s[4]), self._segments[-1])
-        vx, vy, nx, ny, _ = segment
-        return (vx - x_m) * nx + (vy - y_m) * ny, nx, ny
+        return _wall_distance(self.segments, x_m, y_m)
+
+
+@numba.njit(cache=True)
+def _wall_distance(segments, x_m, y_m):
+    k = 0
+    while k < len(segments) - 1 and x_m > segments[k, 4]:
+        k += 1
+    vx, vy, nx, ny = segments[k, 0], segments[k, 1], segments[k, 2], segments[k, 3]
+    return (vx - x_m) * nx + (vy - y_m) * ny, nx, ny
 
 
 @dataclass(frozen=True)
@@ -184,7 +200,10 @@ class MotorImperfection:
 
 class Disturbances:
     """Everything the rough world adds to one control period: the air-relative drag's wind, the motors'
-    thrust factors (scatter, ripple, ground effect) and the wall's suction force."""
+    thrust factors (scatter, ripple, ground effect) and the wall's suction force.
+
+    :meth:`period_forces` is the simulator's path, once a control period: all of it in one compiled call
+    (the other methods give its parts one by one, for tests and plots)."""
 
     def __init__(self, section: DisturbancesSection, wall: WallGeometry | None, dt_s: float,
                  rng: np.random.Generator, arm_length_m: float):
@@ -196,9 +215,15 @@ class Disturbances:
         self.motors = MotorImperfection.drawn(section.motor_thrust_scatter, section.motor_thrust_noise, rng)
         width = (DrydenTurbulence.NOISE_WIDTH if self.turbulence is not None else 0) + len(self.motors.coefficients)
         self._noise = NormalBlocks(rng, width)  # one row a period: the gusts' noise, then the motors' ripple
-        self._ripple = [0.0] * len(self.motors.coefficients)
-        self._wall = WallDistance(wall) if wall is not None and section.wall_effect_coefficient > 0 else None
-        self._arm_m = arm_length_m
+        self._coefficients = np.array(self.motors.coefficients)
+        self._ripple = np.zeros(len(self._coefficients))
+        wall_distance = WallDistance(wall) if wall is not None and section.wall_effect_coefficient > 0 else None
+        self._segments = wall_distance.segments if wall_distance is not None else np.zeros((0, 5))
+        self._gusts = ((self.turbulence.state, self.turbulence.coefficients) if self.turbulence is not None
+                       else (np.zeros(0), np.zeros(0)))
+        # what the compiled parts read: ground effect on (1) or off, ripple sigma, wall suction coefficient, arm
+        self._constants = np.array([float(section.ground_effect), self.motors.noise, section.wall_effect_coefficient,
+                                    arm_length_m])
 
     def advance(self) -> tuple[float, float, float]:
         """Start a control period: draw its noise, move the gusts on; the wind of the period in R_w."""
@@ -208,18 +233,58 @@ class Disturbances:
 
     def thrust_factors(self, rotor_height_m: float) -> list[float]:
         """Each motor's thrust factor in this period: its coefficient, the ground effect, the period's ripple."""
-        ground = ground_effect_factor(rotor_height_m) if self.section.ground_effect else 1.0
-        noise = self.motors.noise
-        return [k * ground * (1.0 + r * noise) for k, r in zip(self.motors.coefficients, self._ripple)]
+        factors = np.empty(len(self._coefficients))
+        _thrust_factors(self._coefficients, self._ripple, rotor_height_m, self._constants, 1.0, factors)
+        return factors.tolist()
 
     def wall_force_w_n(self, x_m: float, y_m: float, thrust_n: float) -> tuple[float, float]:
         """Suction toward the wall in R_w (x, y): half the thrust on the rotor pair nearer the wall (the drone faces
         it with its pad), half on the far pair, ``arm`` nearer and farther than the centre."""
-        if self._wall is None:
-            return 0.0, 0.0
-        d, nx, ny = self._wall.of(x_m, y_m)
-        if d <= 0.0:
-            return 0.0, 0.0
-        c, half = self.section.wall_effect_coefficient, thrust_n / 2.0
-        f = wall_suction_n(d - self._arm_m, half, c) + wall_suction_n(d + self._arm_m, half, c)
-        return f * nx, f * ny
+        return _wall_force(self._segments, x_m, y_m, thrust_n, self._constants)
+
+    def period_forces(self, position_w: np.ndarray, velocity_w: np.ndarray, motor_forces_n: np.ndarray,
+                      drag_ns_per_m: float, max_thrust_n: float, force_w_out: np.ndarray,
+                      motor_gain_out: np.ndarray) -> None:
+        """One control period (:meth:`advance` first): the body force in R_w (the wall's suction plus the linear
+        rotor drag on the air-relative velocity) and each motor's gain (``max_thrust_n`` times its thrust factor),
+        written into the two outputs."""
+        row = self._noise.next()
+        self._ripple = row[-len(self._ripple):]
+        state, coefficients = self._gusts
+        _period_forces(row, self.turbulence is not None, state, coefficients, position_w, velocity_w, motor_forces_n,
+                       self._segments, self._constants, self._coefficients, drag_ns_per_m, max_thrust_n,
+                       force_w_out, motor_gain_out)
+
+
+@numba.njit(cache=True)
+def _thrust_factors(coefficients, ripple, rotor_height_m, constants, scale, out):
+    ground = ground_effect_factor(rotor_height_m) if constants[0] > 0.0 else 1.0
+    for k in range(len(coefficients)):
+        out[k] = scale * (coefficients[k] * ground * (1.0 + ripple[k] * constants[1]))
+
+
+@numba.njit(cache=True)
+def _wall_force(segments, x_m, y_m, thrust_n, constants):
+    if len(segments) == 0:
+        return 0.0, 0.0
+    d, nx, ny = _wall_distance(segments, x_m, y_m)
+    if d <= 0.0:
+        return 0.0, 0.0
+    c, half, arm = constants[2], thrust_n / 2.0, constants[3]
+    f = wall_suction_n(d - arm, half, c) + wall_suction_n(d + arm, half, c)
+    return f * nx, f * ny
+
+
+@numba.njit(cache=True)
+def _period_forces(row, gusty, state, coefficients, position_w, velocity_w, motor_forces_n, segments, constants,
+                   motor_coefficients, drag, max_thrust_n, force_w_out, motor_gain_out):
+    wx, wy, wz = _dryden_step(state, coefficients, row) if gusty else (0.0, 0.0, 0.0)
+    thrust_n = 0.0
+    for f in motor_forces_n:
+        thrust_n += f
+    fx, fy = _wall_force(segments, position_w[0], position_w[1], thrust_n, constants)
+    force_w_out[0] = fx - drag * (velocity_w[0] - wx)
+    force_w_out[1] = fy - drag * (velocity_w[1] - wy)
+    force_w_out[2] = -drag * (velocity_w[2] - wz)
+    n = len(motor_coefficients)
+    _thrust_factors(motor_coefficients, row[len(row) - n:], position_w[2], constants, max_thrust_n, motor_gain_out)

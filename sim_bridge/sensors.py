@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from dotpaint.scenario import ImuSection
@@ -29,12 +30,13 @@ class NormalBlocks:
 
     def __init__(self, rng: np.random.Generator, width: int, rows: int = 1024):
         self._rng, self._width, self._rows = rng, width, rows
-        self._block: list[list[float]] = []
+        self._block = np.zeros((0, width))
         self._next = 0
 
-    def next(self) -> list[float]:
+    def next(self) -> np.ndarray:
+        """The next row (a view: read it before the next call)."""
         if self._next == len(self._block):
-            self._block, self._next = self._rng.normal(size=(self._rows, self._width)).tolist(), 0
+            self._block, self._next = self._rng.normal(size=(self._rows, self._width)), 0
         row = self._block[self._next]
         self._next += 1
         return row
@@ -51,10 +53,24 @@ class ImuModel:
         self.noise = noise
         self.accel_bias = rng.normal(0.0, noise.accel_bias_mps2, 3)
         self.gyro_bias = rng.normal(0.0, noise.gyro_bias_radps, 3)
-        self._bias6 = np.concatenate([self.accel_bias, self.gyro_bias])
-        self._sigma6 = np.array([noise.accel_noise_mps2] * 3 + [noise.gyro_noise_radps] * 3)
+        self.bias6 = np.concatenate([self.accel_bias, self.gyro_bias])
+        self.sigma6 = np.array([noise.accel_noise_mps2] * 3 + [noise.gyro_noise_radps] * 3)
         self._noise = NormalBlocks(rng, 6)
+
+    def next_noise(self) -> np.ndarray:
+        """The next sample's standard normal draws (6), for :func:`with_errors`."""
+        return self._noise.next()
 
     def measure(self, accel_gyro_true: np.ndarray) -> np.ndarray:
         """(accel, gyro) measured from their true values, as one 6-vector."""
-        return accel_gyro_true + self._bias6 + self._sigma6 * np.array(self._noise.next())
+        out = np.empty(6)
+        with_errors(accel_gyro_true, 1.0, self.bias6, self.sigma6, self.next_noise(), out)
+        return out
+
+
+@numba.njit(cache=True)
+def with_errors(accel_gyro_sum, samples, bias6, sigma6, noise6, out):
+    """The measurement of the mean of ``samples`` true (accel, gyro) readings summed in ``accel_gyro_sum``:
+    plus the bias, plus sigma times the noise."""
+    for k in range(6):
+        out[k] = accel_gyro_sum[k] / samples + bias6[k] + sigma6[k] * noise6[k]

@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 
 import mujoco
+import numba
 import numpy as np
 
 from autopilot.hal import BatterySample, ImuSample, PoseSample
@@ -14,7 +15,7 @@ from sim_bridge import world
 from sim_bridge.battery import Battery, BatteryParams
 from sim_bridge.disturbances import Disturbances
 from sim_bridge.paint import PaintEvents, PaintRecorder
-from sim_bridge.sensors import ImuModel, ImuNoise
+from sim_bridge.sensors import ImuModel, ImuNoise, with_errors
 
 ROTOR_DRAG_NS_PER_M = 0.12  # linear rotor drag, N per m/s
 CONTROL_DT_S = 0.004  # the autopilot's period: what step() is called with
@@ -65,11 +66,13 @@ class SimVehicle:
         self.origin_w = self._position_w.copy()  # O_rho: where R_rho starts
         self.gamma_rad = placement.gamma_rad
         self._ned_from_w = frames.ned_from_wall(self.gamma_rad)
+        self._flu_to_frd_signs = frames.flu_to_frd(np.ones(3))  # the body flip, as frames defines it, for _sense
+        self._imu_sum = np.zeros(6)
         self._motors = [0.0] * 4
         self._timestep_s = float(self.model.opt.timestep)
         self._contact_force = np.zeros(6)
         self._clock_changed()
-        self._imu = self._measure_imu(self._imu_flu)
+        self._imu = self._measure_imu(self._imu_flu, 1)
         self._pose = self._true_pose()
 
     # -- clock -------------------------------------------------------------
@@ -93,9 +96,8 @@ class SimVehicle:
 
     def _true_pose(self) -> PoseSample:
         """Ground truth in R_rho (the "GT" position source), as LOCAL_NED."""
-        a = self._ned_from_w
-        r_ned_frd = frames.frd_attitude(a @ self._r_w_flu)
-        return PoseSample(self._time_us, a @ (self._position_w - self.origin_w), a @ self._velocity_w, r_ned_frd)
+        return PoseSample(self._time_us, *_pose_ned(self._ned_from_w, self._position_w, self.origin_w, self._velocity_w,
+                                                    self._r_w_flu, self._flu_to_frd_signs))
 
     def read_battery(self) -> BatterySample:
         return self.battery.sample()
@@ -107,43 +109,36 @@ class SimVehicle:
     def step(self, dt_s: float) -> PaintEvents:
         """Advance physics by ``dt_s``; sample the IMU; record paint (the marks begun and made final).
 
-        Runs at 250 Hz: the Python around the two physics steps is kept to a
-        few numpy operations (the pose is built only when a ground-truth
-        position source exists).
+        Runs at 250 Hz: the Python around the two physics steps is a few
+        calls; the arithmetic (rough-world forces, IMU, pose) is compiled
+        (the pose is built only when a ground-truth position source exists).
         """
         d, m = self.data, self.model
         d.ctrl[:] = self._motors
         if self.disturbances is None:
             self._xfrc_force[:] = self._velocity_w * -ROTOR_DRAG_NS_PER_M
-        else:
-            self._disturb()
+        else:  # drag on the air-relative velocity, the wall's suction, each motor's thrust factor on its gain
+            self.disturbances.period_forces(self._position_w, self._velocity_w, self._actuator_force,
+                                            ROTOR_DRAG_NS_PER_M, world.MAX_THRUST_PER_MOTOR_N, self._xfrc_force,
+                                            self._motor_gain)
         nstep = max(1, int(round(dt_s / self._timestep_s)))
         events = PaintEvents()
-        imu_sum = None
-        for _ in range(nstep):
+        imu_sum = self._imu_sum
+        for k in range(nstep):
             mujoco.mj_step(m, d)
-            imu_sum = self._imu_flu.copy() if imu_sum is None else imu_sum + self._imu_flu
+            if k == 0:
+                imu_sum[:] = self._imu_flu
+            else:
+                np.add(imu_sum, self._imu_flu, out=imu_sum)
             if d.ncon:  # without a contact there is no paint to record
                 self.paint.observe(d.time, *self._pad_contact_w(), events=events)
         self.paint.finished(d.time, events)
         self._clock_changed()
         self.battery.drain(self._motors, dt_s)
-        self._imu = self._measure_imu(imu_sum / nstep)
+        self._imu = self._measure_imu(imu_sum, nstep)
         if self.ground_truth_source:
             self._pose = self._true_pose()
         return events
-
-    def _disturb(self) -> None:
-        """The rough world's forces for one control period: drag on the air-relative velocity, the wall's
-        suction, and each motor's thrust factor (scatter, ripple, ground effect) on its actuator's gain."""
-        dist = self.disturbances
-        wx, wy, wz = dist.advance()
-        vx, vy, vz = self._velocity_w.tolist()
-        x, y, z = self._position_w.tolist()
-        fx, fy = dist.wall_force_w_n(x, y, float(self._actuator_force.sum()))
-        k = ROTOR_DRAG_NS_PER_M
-        self._xfrc_force[:] = (fx - k * (vx - wx), fy - k * (vy - wy), -k * (vz - wz))
-        self._motor_gain[:] = [world.MAX_THRUST_PER_MOTOR_N * f for f in dist.thrust_factors(z)]
 
     def _pad_contact_w(self) -> tuple[np.ndarray | None, str, float]:
         """Where the pad touches a wall segment, that segment's geom name and the normal force."""
@@ -159,10 +154,11 @@ class SimVehicle:
                     return c.pos.copy(), self._walls[other], force
         return None, "", 0.0
 
-    def _measure_imu(self, accel_gyro_flu: np.ndarray) -> ImuSample:
-        """IMU sample from (accel, gyro) averaged over the sample interval (both flipped to FRD at once)."""
-        m = frames.flu_to_frd(self.imu_model.measure(accel_gyro_flu).reshape(2, 3))
-        return ImuSample(self._time_us, m[0], m[1])
+    def _measure_imu(self, accel_gyro_flu_sum: np.ndarray, samples: int) -> ImuSample:
+        """IMU sample from (accel, gyro) averaged over the sample interval (the sum of ``samples`` readings)."""
+        m = _imu_frd(accel_gyro_flu_sum, float(samples), self.imu_model.bias6, self.imu_model.sigma6,
+                     self.imu_model.next_noise(), self._flu_to_frd_signs)
+        return ImuSample(self._time_us, m[:3], m[3:])
 
     def true_pose_w(self) -> tuple[np.ndarray, np.ndarray]:
         """Position and body-FLU attitude in R_w: for sensor models and scoring, never for control."""
@@ -182,3 +178,29 @@ class SimVehicle:
         """Ground truth, for the simulated ground crew: lying still, wherever it came down and however (on its
         legs, or tipped against the wall after a failsafe landing there)."""
         return bool(np.linalg.norm(self._velocity_w) < AT_REST_M_S and np.linalg.norm(self.data.qvel[3:6]) < AT_REST_RAD_S)
+
+
+@numba.njit(cache=True)
+def _imu_frd(accel_gyro_flu_sum, samples, bias6, sigma6, noise6, flu_to_frd_signs):
+    """The measured (accel, gyro) of the mean reading, both flipped from body FLU to FRD."""
+    m = np.empty(6)
+    with_errors(accel_gyro_flu_sum, samples, bias6, sigma6, noise6, m)
+    for k in range(3):
+        m[k] *= flu_to_frd_signs[k]
+        m[k + 3] *= flu_to_frd_signs[k]
+    return m
+
+
+@numba.njit(cache=True)
+def _pose_ned(ned_from_w, position_w, origin_w, velocity_w, r_w_flu, flu_to_frd_signs):
+    """Ground truth in R_rho as LOCAL_NED: ``A (p_w - O_rho)``, ``A v_w`` and ``A R_w_flu`` with its body
+    axes flipped to FRD (:func:`dotpaint.frames.ned_from_wall`, :func:`dotpaint.frames.frd_attitude`)."""
+    a = ned_from_w
+    dx, dy, dz = position_w[0] - origin_w[0], position_w[1] - origin_w[1], position_w[2] - origin_w[2]
+    position, velocity, r = np.empty(3), np.empty(3), np.empty((3, 3))
+    for i in range(3):
+        position[i] = a[i, 0] * dx + a[i, 1] * dy + a[i, 2] * dz
+        velocity[i] = a[i, 0] * velocity_w[0] + a[i, 1] * velocity_w[1] + a[i, 2] * velocity_w[2]
+        for j in range(3):
+            r[i, j] = (a[i, 0] * r_w_flu[0, j] + a[i, 1] * r_w_flu[1, j] + a[i, 2] * r_w_flu[2, j]) * flu_to_frd_signs[j]
+    return position, velocity, r
