@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from autopilot.hal import ImuSample, PoseSample
@@ -30,8 +31,6 @@ from dotpaint import frames
 
 
 
-Rows = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
-IDENTITY: Rows = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 ALIGNED_TILT_RAD = math.radians(5.0)  # estimated up vs the accelerometer's, disarmed: beyond it, realign
 COS_ALIGNED_TILT = math.cos(ALIGNED_TILT_RAD)
 STILL_RADPS = 0.05  # gyro magnitude of a vehicle at rest (its noise and turn-on bias are ~0.01)
@@ -41,8 +40,7 @@ TILT_CHECK_MAX_AGE_S = 0.5  # a tilt check older than this (no still, disarmed s
 
 
 class VisionPositionSource:
-    """The attitude filter runs at the IMU rate on plain floats (rows of the rotation matrix):
-    a tenth of the cost of the same steps on 3x3 numpy arrays."""
+    """The attitude filter runs at the IMU rate: its step is one compiled call (:func:`_attitude_step`)."""
 
     def __init__(self, timeout_s: float = 0.4, accel_gain: float = 0.3, gyro_bias_gain: float = 0.05,
                  gate_mps2: float = 0.1, yaw_gain: float = 1.0):
@@ -52,8 +50,9 @@ class VisionPositionSource:
         self.gyro_bias_gain = gyro_bias_gain  # Mahony k_i: the gyro's turn-on bias
         self.gate = gate_mps2  # use the accelerometer only when it reads ~ g
         self.yaw_gain = yaw_gain
-        self.gyro_bias = [0.0, 0.0, 0.0]
-        self._r: Rows = IDENTITY  # r_ned_from_frd
+        self.gyro_bias = np.zeros(3)
+        self._r = np.eye(3)  # r_ned_from_frd
+        self._gains = np.array([self.accel_gain, self.gyro_bias_gain, self.gate])  # what _attitude_step reads
         self._vision_time_s = -math.inf
         self._position = np.zeros(3)
         self._velocity = np.zeros(3)
@@ -71,7 +70,7 @@ class VisionPositionSource:
         self._vision_yaw = yaw_rad
         if first:  # align the heading at once, then track it
             roll, pitch, _ = frames.euler_zyx_of_rotmat(self._r)
-            self._r = _rows(frames.rotmat_of_euler_zyx(roll, pitch, yaw_rad))
+            self._r = np.array(frames.rotmat_of_euler_zyx(roll, pitch, yaw_rad), float)
 
     def on_imu(self, imu: ImuSample, disarmed: bool = False) -> None:
         """One IMU sample; ``disarmed``: on the ground, where a still vehicle's tilt is checked (and
@@ -83,44 +82,33 @@ class VisionPositionSource:
         self._last_imu_us = imu.time_us
         if dt <= 0.0:
             return
-        r = self._r
-        bias = self.gyro_bias
-        gx, gy, gz = imu.gyro_frd_radps.tolist()
-        wx, wy, wz = gx - bias[0], gy - bias[1], gz - bias[2]
-        fx, fy, fz = imu.accel_frd_mps2.tolist()
-        norm = math.sqrt(fx * fx + fy * fy + fz * fz)
-        if (disarmed and gx * gx + gy * gy + gz * gz < STILL_RADPS ** 2
-                and abs(norm - STANDARD_GRAVITY_MPS2) < AT_REST_ACCEL_MPS2
-                and self._realigned(imu, -(fx * r[2][0] + fy * r[2][1] + fz * r[2][2]) / norm)):
-            r = self._r  # aligned on this very sample (the correction below then finds nothing left)
-        if abs(norm - STANDARD_GRAVITY_MPS2) < self.gate:  # only gravity: a tilt reference
-            ux, uy, uz = fx / norm, fy / norm, fz / norm  # at rest the specific force points up
-            px, py, pz = -r[2][0], -r[2][1], -r[2][2]  # "up" predicted in the body: R^T (0, 0, -1)
-            error = (uy * pz - uz * py, uz * px - ux * pz, ux * py - uy * px)
-            k, kb = self.accel_gain, self.gyro_bias_gain
-            wx, wy, wz = wx + k * error[0], wy + k * error[1], wz + k * error[2]
-            self.gyro_bias = [b - kb * e * dt for b, e in zip(bias, error)]
+        gyro, accel = imu.gyro_frd_radps, imu.accel_frd_mps2
+        if disarmed:
+            self._check_tilt(imu)
+        yaw_rate = 0.0  # about R^T (0, 0, 1): toward the vision heading
         if self._vision_yaw is not None:
-            k = self.yaw_gain * frames.wrap_angle_rad(self._vision_yaw - frames.yaw_of_rotmat(r))
-            wx, wy, wz = wx + k * r[2][0], wy + k * r[2][1], wz + k * r[2][2]  # about R^T (0, 0, 1)
-        e = _exp_so3(wx * dt, wy * dt, wz * dt)
-        r = tuple(tuple(row[0] * e[0][j] + row[1] * e[1][j] + row[2] * e[2][j] for j in range(3)) for row in r)
+            yaw_rate = self.yaw_gain * frames.wrap_angle_rad(self._vision_yaw - frames.yaw_of_rotmat(self._r))
+        self._r = _attitude_step(self._r, self.gyro_bias, gyro, accel, dt, yaw_rate, self._gains)
         self._steps += 1
         if self._steps % 50 == 0:
-            r = _orthonormal(r)  # rounding creeps in slowly: an SVD now and then is enough
-        self._r = r
+            self._r = _orthonormal(self._r)  # rounding creeps in slowly: an SVD now and then is enough
 
-    def _realigned(self, imu: ImuSample, cos_tilt_error: float) -> bool:
-        """A still, disarmed vehicle (``cos_tilt_error``: the measured up, f/|f|, against the estimated one,
-        R^T (0, 0, -1)): its tilt is confirmed (False), or, more than ALIGNED_TILT_RAD off, reset from the
-        accelerometer keeping the heading (True)."""
+    def _check_tilt(self, imu: ImuSample) -> None:
+        """Disarmed: a still sample confirms the tilt, or, the measured up (f/|f|) more than ALIGNED_TILT_RAD
+        off the estimated one (R^T (0, 0, -1)), resets it from the accelerometer keeping the heading (the
+        filter's step on the same sample then finds nothing left to correct)."""
+        gx, gy, gz = imu.gyro_frd_radps.tolist()
+        fx, fy, fz = imu.accel_frd_mps2.tolist()
+        norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+        if gx * gx + gy * gy + gz * gz >= STILL_RADPS ** 2 or abs(norm - STANDARD_GRAVITY_MPS2) >= AT_REST_ACCEL_MPS2:
+            return
         self._tilt_checked_us = imu.time_us
-        if cos_tilt_error >= COS_ALIGNED_TILT:
-            return False
-        roll, pitch = frames.roll_pitch_of_specific_force_frd(tuple(imu.accel_frd_mps2.tolist()))
+        r = self._r
+        if -(fx * r[2, 0] + fy * r[2, 1] + fz * r[2, 2]) / norm >= COS_ALIGNED_TILT:
+            return
+        roll, pitch = frames.roll_pitch_of_specific_force_frd((fx, fy, fz))
         yaw = self._vision_yaw if self._vision_yaw is not None else frames.yaw_of_rotmat(self._r)
-        self._r = _rows(frames.rotmat_of_euler_zyx(roll, pitch, yaw))
-        return True
+        self._r = np.array(frames.rotmat_of_euler_zyx(roll, pitch, yaw), float)
 
     def tilt_aligned(self, now_us: int) -> bool:
         """The commander's arming check: the tilt was confirmed by a still, disarmed sample lately."""
@@ -130,27 +118,50 @@ class VisionPositionSource:
         age = now_s - self._vision_time_s
         valid = age <= self.timeout_s
         position = self._position + self._velocity * min(max(age, 0.0), self.timeout_s)
-        return PoseSample(int(now_s * 1e6), position, self._velocity.copy(), np.array(self._r), valid)
+        return PoseSample(int(now_s * 1e6), position, self._velocity.copy(), self._r.copy(), valid)
 
 
-def _rows(m: np.ndarray) -> Rows:
-    return tuple(tuple(row) for row in np.asarray(m, float).tolist())
+@numba.njit(cache=True)
+def _attitude_step(r, gyro_bias, gyro, accel, dt, yaw_rate, gains):
+    """One IMU sample of the complementary filter: the new R (a new array); ``gyro_bias`` is updated in place.
 
-
-def _exp_so3(x: float, y: float, z: float) -> Rows:
-    """Rodrigues' formula: the rotation by the vector (x, y, z)."""
+    The gyro minus its bias, plus (while the accelerometer reads only gravity: |f| - g within ``gains[2]``)
+    the tilt error's correction (Mahony: k_p ``gains[0]``, k_i ``gains[1]``), plus ``yaw_rate`` about
+    R^T (0, 0, 1); then R times the exponential of the rotation over ``dt`` (Rodrigues).
+    """
+    wx, wy, wz = gyro[0] - gyro_bias[0], gyro[1] - gyro_bias[1], gyro[2] - gyro_bias[2]
+    fx, fy, fz = accel[0], accel[1], accel[2]
+    norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+    if abs(norm - STANDARD_GRAVITY_MPS2) < gains[2]:  # only gravity: a tilt reference
+        ux, uy, uz = fx / norm, fy / norm, fz / norm  # at rest the specific force points up
+        px, py, pz = -r[2, 0], -r[2, 1], -r[2, 2]  # "up" predicted in the body: R^T (0, 0, -1)
+        ex, ey, ez = uy * pz - uz * py, uz * px - ux * pz, ux * py - uy * px
+        k, kb = gains[0], gains[1]
+        wx, wy, wz = wx + k * ex, wy + k * ey, wz + k * ez
+        gyro_bias[0] = gyro_bias[0] - kb * ex * dt
+        gyro_bias[1] = gyro_bias[1] - kb * ey * dt
+        gyro_bias[2] = gyro_bias[2] - kb * ez * dt
+    if yaw_rate != 0.0:
+        wx, wy, wz = wx + yaw_rate * r[2, 0], wy + yaw_rate * r[2, 1], wz + yaw_rate * r[2, 2]
+    x, y, z = wx * dt, wy * dt, wz * dt
     angle = math.sqrt(x * x + y * y + z * z)
     if angle < 1e-9:
         a, b = 1.0, 0.0
     else:
         a, b = math.sin(angle) / angle, (1 - math.cos(angle)) / angle ** 2
-    # I + a K + b K^2 with K the cross-product matrix of (x, y, z)
+    # exp = I + a K + b K^2 with K the cross-product matrix of (x, y, z)
     xx, yy, zz, xy, xz, yz = x * x, y * y, z * z, x * y, x * z, y * z
-    return ((1.0 - b * (yy + zz), -a * z + b * xy, a * y + b * xz),
-            (a * z + b * xy, 1.0 - b * (xx + zz), -a * x + b * yz),
-            (-a * y + b * xz, a * x + b * yz, 1.0 - b * (xx + yy)))
+    e = np.empty((3, 3))
+    e[0, 0], e[0, 1], e[0, 2] = 1.0 - b * (yy + zz), -a * z + b * xy, a * y + b * xz
+    e[1, 0], e[1, 1], e[1, 2] = a * z + b * xy, 1.0 - b * (xx + zz), -a * x + b * yz
+    e[2, 0], e[2, 1], e[2, 2] = -a * y + b * xz, a * x + b * yz, 1.0 - b * (xx + yy)
+    out = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = r[i, 0] * e[0, j] + r[i, 1] * e[1, j] + r[i, 2] * e[2, j]
+    return out
 
 
-def _orthonormal(r: Rows) -> Rows:
-    u, _, vt = np.linalg.svd(np.array(r))
-    return _rows(u @ vt)
+def _orthonormal(r: np.ndarray) -> np.ndarray:
+    u, _, vt = np.linalg.svd(r)
+    return u @ vt
