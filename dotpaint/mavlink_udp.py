@@ -108,6 +108,15 @@ SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
 _MAGIC = mavlink.PROTOCOL_MARKER_V2
 _SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
 _REJECTED = object()  # a frame pymavlink would also drop (bad signature): skipped
+_MCRF4XX = getattr(mavlink, "mcrf4xx", None)  # the CRC function pymavlink's x25crc calls (fastcrc), when it has one
+
+
+def _frame_crc(header_and_payload: memoryview | bytes, crc_extra: int) -> int:
+    """MAVLink's X.25 CRC of a frame's bytes after the magic byte, then its message's CRC_EXTRA (pymavlink's
+    x25crc, without its object per call: this runs for every message packed or decoded)."""
+    if _MCRF4XX is None:
+        return mavlink.x25crc(bytes(header_and_payload) + bytes((crc_extra,))).crc
+    return _MCRF4XX(bytes((crc_extra,)), _MCRF4XX(bytes(header_and_payload), 0xFFFF))
 
 
 @functools.cache
@@ -147,7 +156,7 @@ def _decode_frame(mav: mavlink.MAVLink, data: bytes, start: int, payload_len: in
     if msgtype is None:
         return None
     crc = data[end_payload] | data[end_payload + 1] << 8
-    if mavlink.x25crc(data[start + 1:end_payload] + bytes((msgtype.crc_extra,))).crc != crc:
+    if _frame_crc(data[start + 1:end_payload], msgtype.crc_extra) != crc:
         return None
     msgbuf = bytearray(data[start:end_payload + 2 + signature_len])
     src = (data[start + 5], data[start + 6])
@@ -219,7 +228,7 @@ def pack_message(mav: mavlink.MAVLink, msg: mavlink.MAVLink_message) -> bytes:
     frame = bytearray(_HEADER.pack(_MAGIC, length, _SIGNED if signed else 0, 0, mav.seq, mav.srcSystem,
                                    mav.srcComponent, msg_id & 0xFFFF, msg_id >> 16))
     frame += payload
-    frame += _CRC.pack(mavlink.x25crc(frame[1:] + bytes((msgtype.crc_extra,))).crc)
+    frame += _CRC.pack(_frame_crc(frame[1:], msgtype.crc_extra))
     if signed:
         frame += _SIGN_STAMP.pack(signing.link_id, signing.timestamp)[:7]
         frame += hashlib.sha256(signing.secret_key + frame).digest()[:6]
