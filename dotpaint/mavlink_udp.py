@@ -63,8 +63,9 @@ def signing_now() -> int:
 
 def _check_signature(self: mavlink.MAVLink, msgbuf: bytearray, src_system: int, src_component: int) -> bool:
     """pymavlink's check, in the order of the MAVLink C library: signature, then timestamp."""
-    digest = hashlib.sha256(self.signing.secret_key + bytes(msgbuf[:-6])).digest()[:6]
-    if digest != bytes(msgbuf[-6:]):
+    digest = hashlib.sha256(self.signing.secret_key)
+    digest.update(memoryview(msgbuf)[:-6])
+    if digest.digest()[:6] != msgbuf[-6:]:
         return False
     tlow, thigh = self.mav_sign_unpacker.unpack(msgbuf[-12:-6])
     timestamp = tlow + (thigh << 32)
@@ -108,6 +109,7 @@ SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
 _MAGIC = mavlink.PROTOCOL_MARKER_V2
 _SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
 _REJECTED = object()  # a frame pymavlink would also drop (bad signature): skipped
+_MESSAGE_TYPES, _Header = mavlink.mavlink_map, mavlink.MAVLink_header
 _MCRF4XX = getattr(mavlink, "mcrf4xx", None)  # the CRC function pymavlink's x25crc calls (fastcrc), when it has one
 
 
@@ -120,15 +122,25 @@ def _frame_crc(header_and_payload: memoryview | bytes, crc_extra: int) -> int:
 
 
 @functools.cache
-def _fields_plan(msgtype: type) -> tuple[tuple[tuple[int, int], ...] | None, tuple[int, ...]]:
-    """How the unpacked struct becomes the constructor's arguments (pymavlink's decode, precomputed):
-    (None when the message has no arrays (only reordering), else (index, length) per field;
-    the arguments that are strings, to be cut at their first NUL)."""
+def _arguments(msgtype: type) -> Callable[[tuple], tuple | list]:
+    """The constructor's arguments from the unpacked struct, as pymavlink's decode makes them (precomputed
+    per message type): the fields reordered, arrays as lists, strings cut at their first NUL."""
     lengths, orders = msgtype.lengths, msgtype.orders
     strings = tuple(i for i, t in enumerate(msgtype.fieldtypes) if t == "char")
-    if sum(lengths) == len(lengths):
-        return None, strings
-    return tuple((sum(lengths[:order]), lengths[order]) for order in orders), strings
+    if sum(lengths) == len(lengths) and not strings:  # only reordering: one C call
+        return operator.itemgetter(*orders) if len(orders) > 1 else lambda t: (t[orders[0]],)
+    plan = (None if sum(lengths) == len(lengths)
+            else tuple((sum(lengths[:order]), lengths[order]) for order in orders))
+
+    def arguments(t: tuple) -> list:
+        if plan is None:
+            args = [t[o] for o in orders]
+        else:
+            args = [t[tip] if n == 1 or isinstance(t[tip], bytes) else list(t[tip:tip + n]) for tip, n in plan]
+        for i in strings:
+            args[i] = args[i].rstrip(b"\x00")
+        return args
+    return arguments
 
 
 def _check_frame_signature(mav: mavlink.MAVLink, msgbuf: bytearray, msg_id: int, signed: bool,
@@ -152,7 +164,7 @@ def _decode_frame(mav: mavlink.MAVLink, data: bytes, start: int, payload_len: in
     """One well-formed MAVLink 2 frame as pymavlink's decode makes it; None: not for this path."""
     end_payload = start + HEADER_LEN + payload_len
     msg_id = data[start + 7] | data[start + 8] << 8 | data[start + 9] << 16
-    msgtype = mavlink.mavlink_map.get(msg_id)
+    msgtype = _MESSAGE_TYPES.get(msg_id)
     if msgtype is None:
         return None
     crc = data[end_payload] | data[end_payload + 1] << 8
@@ -169,22 +181,14 @@ def _decode_frame(mav: mavlink.MAVLink, data: bytes, start: int, payload_len: in
     payload = data[start + HEADER_LEN:end_payload]
     if len(payload) < unpacker.size:
         payload = payload + bytes(unpacker.size - len(payload))  # MAVLink 2 trims trailing zeros
-    t = unpacker.unpack(payload[:unpacker.size])
-    plan, strings = _fields_plan(msgtype)
-    if plan is None:
-        args = [t[o] for o in msgtype.orders]
-    else:
-        args = [t[tip] if n == 1 or isinstance(t[tip], bytes) else list(t[tip:tip + n]) for tip, n in plan]
-    for i in strings:
-        args[i] = args[i].rstrip(b"\x00")
-    msg = msgtype(*args)
+    msg = msgtype(*_arguments(msgtype)(unpacker.unpack(payload[:unpacker.size])))
     msg._signed = signed_ok
     if signed_ok:
         msg._link_id = msgbuf[-13]
     msg._msgbuf = msgbuf
     msg._payload = msgbuf[6:-(2 + signature_len)]
     msg._crc = crc
-    msg._header = mavlink.MAVLink_header(msg_id, data[start + 2], data[start + 3], payload_len, data[start + 4], *src)
+    msg._header = _Header(msg_id, data[start + 2], data[start + 3], payload_len, data[start + 4], *src)
     return msg
 
 
