@@ -28,7 +28,7 @@ NOT_RUN_CODE = tuple(f"tools/{name}.py" for name in (
     "bench_rtf", "calibrate", "calibrate_tracker", "campaign", "campaign_report", "engine", "instances",
     "make_drawing", "proc_sampler", "provenance", "random_walls", "scorecard"))
 RUN_CODE_PATHSPEC = CODE + tuple(f":(exclude){path}" for path in NOT_RUN_CODE)
-PACKAGES = ("dotpaint", "numpy", "mujoco", "pymavlink", "fastcrc", "filterpy", "eclipse-zenoh")
+PACKAGES = ("dotpaint", "numpy", "numba", "llvmlite", "mujoco", "pymavlink", "fastcrc", "filterpy", "eclipse-zenoh")
 
 
 def _git(*args: str) -> str | None:
