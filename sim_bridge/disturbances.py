@@ -203,7 +203,7 @@ class Disturbances:
     thrust factors (scatter, ripple, ground effect) and the wall's suction force.
 
     :meth:`period_forces` is the simulator's path, once a control period: all of it in one compiled call
-    (the other methods give its parts one by one, for tests and plots)."""
+    (the other methods give its parts one by one, for the model's tests)."""
 
     def __init__(self, section: DisturbancesSection, wall: WallGeometry | None, dt_s: float,
                  rng: np.random.Generator, arm_length_m: float):

@@ -61,12 +61,6 @@ class ImuModel:
         """The next sample's standard normal draws (6), for :func:`with_errors`."""
         return self._noise.next()
 
-    def measure(self, accel_gyro_true: np.ndarray) -> np.ndarray:
-        """(accel, gyro) measured from their true values, as one 6-vector."""
-        out = np.empty(6)
-        with_errors(accel_gyro_true, 1.0, self.bias6, self.sigma6, self.next_noise(), out)
-        return out
-
 
 @numba.njit(cache=True)
 def with_errors(accel_gyro_sum, samples, bias6, sigma6, noise6, out):

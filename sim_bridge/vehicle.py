@@ -66,7 +66,7 @@ class SimVehicle:
         self.origin_w = self._position_w.copy()  # O_rho: where R_rho starts
         self.gamma_rad = placement.gamma_rad
         self._ned_from_w = frames.ned_from_wall(self.gamma_rad)
-        self._flu_to_frd_signs = frames.flu_to_frd(np.ones(3))  # the body flip, as frames defines it, for _sense
+        self._flu_to_frd_signs = frames.flu_to_frd(np.ones(3))  # the body flip as frames defines it, for the kernels
         self._imu_sum = np.zeros(6)
         self._motors = [0.0] * 4
         self._timestep_s = float(self.model.opt.timestep)
@@ -96,8 +96,10 @@ class SimVehicle:
 
     def _true_pose(self) -> PoseSample:
         """Ground truth in R_rho (the "GT" position source), as LOCAL_NED."""
-        return PoseSample(self._time_us, *_pose_ned(self._ned_from_w, self._position_w, self.origin_w, self._velocity_w,
-                                                    self._r_w_flu, self._flu_to_frd_signs))
+        position, velocity, r = np.empty(3), np.empty(3), np.empty((3, 3))  # new ones: a sample is kept by readers
+        _pose_ned(self._ned_from_w, self._position_w, self.origin_w, self._velocity_w, self._r_w_flu,
+                  self._flu_to_frd_signs, position, velocity, r)
+        return PoseSample(self._time_us, position, velocity, r)
 
     def read_battery(self) -> BatterySample:
         return self.battery.sample()
@@ -156,8 +158,9 @@ class SimVehicle:
 
     def _measure_imu(self, accel_gyro_flu_sum: np.ndarray, samples: int) -> ImuSample:
         """IMU sample from (accel, gyro) averaged over the sample interval (the sum of ``samples`` readings)."""
-        m = _imu_frd(accel_gyro_flu_sum, float(samples), self.imu_model.bias6, self.imu_model.sigma6,
-                     self.imu_model.next_noise(), self._flu_to_frd_signs)
+        m = np.empty(6)  # a new one: a sample is kept by readers
+        _imu_frd(accel_gyro_flu_sum, float(samples), self.imu_model.bias6, self.imu_model.sigma6,
+                 self.imu_model.next_noise(), self._flu_to_frd_signs, m)
         return ImuSample(self._time_us, m[:3], m[3:])
 
     def true_pose_w(self) -> tuple[np.ndarray, np.ndarray]:
@@ -181,26 +184,24 @@ class SimVehicle:
 
 
 @numba.njit(cache=True)
-def _imu_frd(accel_gyro_flu_sum, samples, bias6, sigma6, noise6, flu_to_frd_signs):
-    """The measured (accel, gyro) of the mean reading, both flipped from body FLU to FRD."""
-    m = np.empty(6)
+def _imu_frd(accel_gyro_flu_sum, samples, bias6, sigma6, noise6, flu_to_frd_signs, m):
+    """The measured (accel, gyro) of the mean reading, both flipped from body FLU to FRD, into ``m``.
+
+    Outputs are the caller's arrays: an array made here costs more to hand back to Python than the sum."""
     with_errors(accel_gyro_flu_sum, samples, bias6, sigma6, noise6, m)
     for k in range(3):
         m[k] *= flu_to_frd_signs[k]
         m[k + 3] *= flu_to_frd_signs[k]
-    return m
 
 
 @numba.njit(cache=True)
-def _pose_ned(ned_from_w, position_w, origin_w, velocity_w, r_w_flu, flu_to_frd_signs):
-    """Ground truth in R_rho as LOCAL_NED: ``A (p_w - O_rho)``, ``A v_w`` and ``A R_w_flu`` with its body
-    axes flipped to FRD (:func:`dotpaint.frames.ned_from_wall`, :func:`dotpaint.frames.frd_attitude`)."""
+def _pose_ned(ned_from_w, position_w, origin_w, velocity_w, r_w_flu, flu_to_frd_signs, position, velocity, r):
+    """Ground truth in R_rho as LOCAL_NED, into the last three: ``A (p_w - O_rho)``, ``A v_w`` and ``A R_w_flu``
+    with its body axes flipped to FRD (:func:`dotpaint.frames.ned_from_wall`, :func:`dotpaint.frames.frd_attitude`)."""
     a = ned_from_w
     dx, dy, dz = position_w[0] - origin_w[0], position_w[1] - origin_w[1], position_w[2] - origin_w[2]
-    position, velocity, r = np.empty(3), np.empty(3), np.empty((3, 3))
     for i in range(3):
         position[i] = a[i, 0] * dx + a[i, 1] * dy + a[i, 2] * dz
         velocity[i] = a[i, 0] * velocity_w[0] + a[i, 1] * velocity_w[1] + a[i, 2] * velocity_w[2]
         for j in range(3):
             r[i, j] = (a[i, 0] * r_w_flu[0, j] + a[i, 1] * r_w_flu[1, j] + a[i, 2] * r_w_flu[2, j]) * flu_to_frd_signs[j]
-    return position, velocity, r
