@@ -107,6 +107,19 @@ _ZERO_VECTOR = np.zeros(3)  # ... without a velocity feed-forward
 
 
 @numba.njit(cache=True)
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@numba.njit(cache=True)
+def _unit(v):
+    n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    return (v[0] / n, v[1] / n, v[2] / n)
+
+
+# typed: compiled (or loaded from the cache) at import, not at its first call in flight (README, "Speed")
+@numba.njit("(float64, float64[:], float64[:], float64, float64, float64[:], float64[:], float64[:, :], "
+            "float64[:], float64[:], float64[:], float64[:, :], float64, float64)", cache=True)
 def _cascade(dt_s, sp_position, sp_velocity, yaw, yaw_rate, position, velocity, r, gyro, gains, integral, mix,
              mass_kg, full_thrust_n):
     """P position, PID velocity, geometric attitude, P rate, quad-X mix: (4 motors, thrust, 3 acceleration).
@@ -158,14 +171,3 @@ def _cascade(dt_s, sp_position, sp_velocity, yaw, yaw_rate, position, velocity, 
     m = [min(max((mix[k, 0] * thrust + mix[k, 1] * tx + mix[k, 2] * ty + mix[k, 3] * tz) / full_thrust_n, 0.0), 1.0)
          for k in range(4)]
     return m[0], m[1], m[2], m[3], thrust, ax, ay, az
-
-
-@numba.njit(cache=True)
-def _cross(a, b):
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-@numba.njit(cache=True)
-def _unit(v):
-    n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    return (v[0] / n, v[1] / n, v[2] / n)

@@ -121,7 +121,8 @@ class VisionPositionSource:
         return PoseSample(int(now_s * 1e6), position, self._velocity.copy(), self._r.copy(), valid)
 
 
-@numba.njit(cache=True)
+# typed: compiled (or loaded from the cache) at import, not at its first call in flight (README, "Speed")
+@numba.njit("(float64[:, :], float64[:], float64[:], float64[:], float64, float64, float64[:])", cache=True)
 def _attitude_step(r, gyro_bias, gyro, accel, dt, yaw_rate, gains):
     """One IMU sample of the complementary filter: the new R (a new array); ``gyro_bias`` is updated in place.
 

@@ -275,7 +275,9 @@ def _wall_force(segments, x_m, y_m, thrust_n, constants):
     return f * nx, f * ny
 
 
-@numba.njit(cache=True)
+# typed: compiled (or loaded from the cache) at import, not at its first call in flight (README, "Speed")
+@numba.njit("(float64[:], boolean, float64[:], float64[:], float64[:], float64[:], float64[:], float64[:, "
+            ":], float64[:], float64[:], float64, float64, float64[:], float64[:])", cache=True)
 def _period_forces(row, gusty, state, coefficients, position_w, velocity_w, motor_forces_n, segments, constants,
                    motor_coefficients, drag, max_thrust_n, force_w_out, motor_gain_out):
     wx, wy, wz = _dryden_step(state, coefficients, row) if gusty else (0.0, 0.0, 0.0)

@@ -183,7 +183,8 @@ class SimVehicle:
         return bool(np.linalg.norm(self._velocity_w) < AT_REST_M_S and np.linalg.norm(self.data.qvel[3:6]) < AT_REST_RAD_S)
 
 
-@numba.njit(cache=True)
+# typed: compiled (or loaded from the cache) at import, not at its first call in flight (README, "Speed")
+@numba.njit("(float64[:], float64, float64[:], float64[:], float64[:], float64[:], float64[:])", cache=True)
 def _imu_frd(accel_gyro_flu_sum, samples, bias6, sigma6, noise6, flu_to_frd_signs, m):
     """The measured (accel, gyro) of the mean reading, both flipped from body FLU to FRD, into ``m``.
 
@@ -194,7 +195,9 @@ def _imu_frd(accel_gyro_flu_sum, samples, bias6, sigma6, noise6, flu_to_frd_sign
         m[k + 3] *= flu_to_frd_signs[k]
 
 
-@numba.njit(cache=True)
+# typed: compiled (or loaded from the cache) at import, not at its first call in flight (README, "Speed")
+@numba.njit("(float64[:, :], float64[:], float64[:], float64[:], float64[:, :], float64[:], float64[:], "
+            "float64[:], float64[:, :])", cache=True)
 def _pose_ned(ned_from_w, position_w, origin_w, velocity_w, r_w_flu, flu_to_frd_signs, position, velocity, r):
     """Ground truth in R_rho as LOCAL_NED, into the last three: ``A (p_w - O_rho)``, ``A v_w`` and ``A R_w_flu``
     with its body axes flipped to FRD (:func:`dotpaint.frames.ned_from_wall`, :func:`dotpaint.frames.frd_attitude`)."""

@@ -11,6 +11,15 @@ import pytest
 FIXTURES = Path(__file__).parent / "fixtures"
 
 
+def pytest_configure(config):
+    """Before any test (in pytest-xdist's controller, or alone): the simulator's numba kernels compiled into
+    their cache, once.  On a fresh checkout the first import compiles them (~10 s of CPU); in every simulator
+    the first tests start at once on 2 cores, that delayed the vehicle's first heartbeat past its clients'
+    patience (seen on a clean clone: the mission computer took the link for lost)."""
+    if not hasattr(config, "workerinput"):
+        subprocess.run([sys.executable, "-c", "import sim_bridge.main"], check=True)
+
+
 class Processes:
     def __init__(self, log_dir: Path):
         self.log_dir = log_dir
