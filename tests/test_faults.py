@@ -94,8 +94,9 @@ def test_killed_simulator_is_named_and_the_mission_computer_notices(tmp_path):
 def test_hostile_frames_at_every_port_change_nothing(tmp_path):
     """20,000 garbage, torn, forged-signature and foreign frames at each MAVLink port (arm, disarm,
     land, mode changes, parameter sets, mission uploads, setpoints; the flood's 4,000 kinds five times each)
-    while a signed mission uploads and takes off: the flood lasts 4 s from the upload's start, so a longer
-    drawing (the 13 dots of SHORT until 60bc1f7) only flies longer after it."""
+    while a signed mission uploads and takes off: the flood lasts 4 s from the upload's start, and a mission done
+    sooner (a fast machine flies the three dots in ~2 s) takes the rest landed and disarmed: every frame is sent
+    (seen before 'dotpaint run' waited for them: 39,200 of 80,000 at a speed index of 0.065 s)."""
     proc, report = fault_run(tmp_path, 176, "--drawing", THREE, "--hostile", "20000")
     assert proc.returncode == 0, proc.stderr
     assert report["signed"] and report["faults"]["hostile_sent"] == 4 * 20_000

@@ -300,6 +300,8 @@ def main(argv: list[str] | None = None) -> int:
                 outcome = (EXIT_TIMEOUT, f"timeout after {args.timeout:.0f} s wall clock")
                 break
         wall_time_s = time.monotonic() - (started_wall or wall_start)
+        if flood is not None and outcome is None:
+            flood.join(flood.duration_s + STOP_GRACE_S)  # every frame sent, to the landed vehicle too, before the tally
         snapshot, paint = [], []
         if outcome is None or outcome[0] not in (EXIT_SIM_DIED, EXIT_MISSION_DIED):
             snapshot = [bus.from_dict(bus.MissionSnapshot, r) for r in bus.query_json(session, bus.mission_state_key(vehicle))]
