@@ -52,3 +52,27 @@ def test_a_drone_tipped_over_is_swapped_and_put_back_on_its_legs():
     position, r_w_flu = vehicle.true_pose_w()
     assert vehicle.battery.remaining_fraction() == 1.0 and r_w_flu[2, 2] > 0.999
     assert np.linalg.norm(position[:2] - vehicle.origin_w[:2]) < 0.01
+
+
+def test_a_drone_rocked_now_and_then_is_swapped_in_the_swap_time():
+    """Gusts rock a drone whose hull hangs over the pad's edge: its rate passes the tick-by-tick threshold
+    for a moment every few seconds, and it stays where it is. The crew judges "still" by how far it moved over
+    the swap time (a crew that restarted its wait at every such moment never came: a mission failed so)."""
+    said = []
+    vehicle, crew = vehicle_and_crew(10.0, said)
+    for tick in range(int(12.0 / CONTROL_DT_S)):
+        if tick % int(2.0 / CONTROL_DT_S) == 100:  # every 2 s: a tap, 0.1 rad/s about x
+            vehicle.data.qvel[3] = 0.1
+        crew.step(armed=False)
+        vehicle.step(CONTROL_DT_S)
+    assert vehicle.battery.remaining_fraction() == 1.0 and said == ["Battery swapped, paint refilled"]
+
+
+def test_a_drone_still_sliding_is_not_swapped():
+    """Creeping a few mm/s (under the tick-by-tick threshold; ~4 cm over the swap time): the crew waits."""
+    vehicle, crew = vehicle_and_crew(30.0)
+    for _ in range(int(31.0 / CONTROL_DT_S)):
+        crew.step(armed=False)
+        vehicle.data.qvel[0] = 0.003  # pushed along, against the pad's friction
+        vehicle.step(CONTROL_DT_S)
+    assert vehicle.battery.remaining_fraction() < 0.1
