@@ -32,6 +32,11 @@ def _held_instance() -> tuple[int, int] | None:
     return None
 
 
+def _a_run_has_painted(out) -> bool:
+    """Evidence, not a wait: a run staged in ``out`` (tools/engine.py) has journaled a dot."""
+    return any('"type": "dot"' in path.read_text() for path in out.glob(".*.partial-*/*/journal.jsonl"))
+
+
 def test_campaign_on_a_local_cluster_survives_a_killed_worker(tmp_path):
     out = tmp_path / "campaign"
     proc = subprocess.Popen([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "10",
@@ -41,11 +46,11 @@ def test_campaign_on_a_local_cluster_survives_a_killed_worker(tmp_path):
     killed = None
     deadline = time.monotonic() + 60
     while killed is None and time.monotonic() < deadline and proc.poll() is None:
-        killed = _held_instance()
+        # a run is underway once its journal holds a painted dot; the worker holding an instance now is mid-run
+        killed = _held_instance() if _a_run_has_painted(out) else None
         if killed is None:
-            time.sleep(0.2)
-    assert killed is not None, "no worker ever held an instance"
-    time.sleep(1.0)  # well into its run
+            time.sleep(0.05)
+    assert killed is not None, "no worker was ever seen mid-run"
     os.kill(killed[0], signal.SIGKILL)
     output, _ = proc.communicate(timeout=240)
     assert proc.returncode == 0, output

@@ -172,10 +172,9 @@ def test_lockstep_time_starts_when_the_mission_computer_is_heard(processes):
     ports, mzp = start_lockstep_sim(processes, instance)
     conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports.gcs_remote}", source_system=255, source_component=190)
     assert conn.recv_match(type="HEARTBEAT", blocking=True, timeout=10) is not None
-    deadline = time.monotonic() + 1.5  # no mission computer yet: no frame, only heartbeats
-    while time.monotonic() < deadline:
-        msg = conn.recv_match(blocking=True, timeout=0.1)
-        assert msg is None or msg.get_type() in ("HEARTBEAT", "STATUSTEXT"), msg
+    for _ in range(5):  # no mission computer yet: no frame, only greetings (counted, not timed: load cannot weaken it)
+        msg = conn.recv_match(blocking=True, timeout=10)
+        assert msg is not None and msg.get_type() in ("HEARTBEAT", "STATUSTEXT"), msg
     processes.start("mission", "mission", "--url", f"udpin:127.0.0.1:{ports.api_remote}", "--zenoh-port", str(mzp),
                     "--vehicle", f"v{instance}", "--lockstep")
     first = conn.recv_match(type="ATTITUDE", blocking=True, timeout=10)
