@@ -26,7 +26,7 @@ CODE = ("dotpaint", "autopilot", "sim_bridge", "mission", "tools", "pyproject.to
 # in the record itself: these files cannot make a finished run's numbers stale)
 NOT_RUN_CODE = tuple(f"tools/{name}.py" for name in (
     "bench_rtf", "calibrate", "calibrate_tracker", "campaign", "campaign_report", "engine", "instances",
-    "make_drawing", "proc_sampler", "provenance", "random_walls", "scorecard"))
+    "frame_costs", "make_drawing", "proc_sampler", "provenance", "random_walls", "scorecard"))
 RUN_CODE_PATHSPEC = CODE + tuple(f":(exclude){path}" for path in NOT_RUN_CODE)
 PACKAGES = ("dotpaint", "numpy", "numba", "llvmlite", "mujoco", "pymavlink", "fastcrc", "filterpy", "eclipse-zenoh")
 

@@ -1,0 +1,136 @@
+"""Where the simulator's time goes, per 20 ms lockstep frame: one ``dotpaint run`` with timers.
+
+``python -m tools.frame_costs [--localization gt|vo] [--drawing CSV] [--instance N] [--out FILE]``
+
+Samplers (py-spy) misplace time spent in system calls on this kind of host: py-spy put 31 % of the
+simulator's samples in ``sendto`` where a timer around it measured 8 %.  This tool wraps the
+simulator's per-frame calls in ``time.perf_counter`` timers instead, inside the real process of a real
+run (MAVLink over loopback UDP, zenoh, the mission computer answering every frame), and prints each
+call's count per frame, its mean and its share of the simulator's wall time.  The timers go in through
+a ``sitecustomize`` on ``PYTHONPATH`` that acts only in the simulator process, so the code measured is
+the code a run executes, unchanged.  Each timed call costs about half a microsecond more; nested
+timers count inside their parents.
+"""
+from __future__ import annotations
+
+import argparse
+import atexit
+import collections
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from tools.bench_rtf import cpu_model
+from tools.provenance import REPO, code_provenance
+
+STATS_ENV = "DOTPAINT_FRAME_COSTS"  # where the simulator writes its timers (set only by this tool)
+# (module, class or None for a module function, attribute, label), outermost first
+TIMED = (
+    ("sim_bridge.main", "SimRunner", "run", "the simulator's main loop"),
+    ("sim_bridge.main", "SimRunner", "frame", "frame: 5 control periods"),
+    ("autopilot.node", "AutopilotNode", "tick", "  autopilot tick (250 Hz)"),
+    ("autopilot.node", None, "queue_due", "    streams: schedule and build"),
+    ("autopilot.commander", "Commander", "step", "    commander"),
+    ("autopilot.control", "MulticopterController", "update", "    controller"),
+    ("autopilot.vision_source", "VisionPositionSource", "on_imu", "    vision attitude filter (vo)"),
+    ("sim_bridge.tracker_link", "TrackerLink", "step", "  tracker model (vo)"),
+    ("sim_bridge.vehicle", "SimVehicle", "step", "  vehicle step (2 mj_step + forces, IMU, pose)"),
+    ("sim_bridge.main", "SimRunner", "_mark_frame", "mark frame: pack, sign, send"),
+    ("autopilot.link", "UdpLink", "_pack", "  pack + sign one message (+ tlog)"),
+    ("autopilot.link", "UdpLink", "send_bytes", "  sendto"),
+    ("sim_bridge.main", "SimRunner", "wait_for_mission", "wait for the mission computer's answer"),
+    ("select", None, "select", "  select (blocked: the answer not there yet)"),
+    ("autopilot.link", "UdpLink", "receive", "  receive + decode"),
+    ("autopilot.node", "AutopilotNode", "dispatch", "  apply a message"),
+)
+
+
+def install(stats_path: str) -> None:
+    """In the simulator process: wrap every TIMED call, write the totals at exit."""
+    import importlib
+    totals: dict[str, list] = collections.defaultdict(lambda: [0, 0.0])
+
+    def timed(function, label):
+        def wrapper(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                entry = totals[label]
+                entry[0] += 1
+                entry[1] += time.perf_counter() - start
+        return wrapper
+
+    for module_name, class_name, attribute, label in TIMED:
+        module = importlib.import_module(module_name)
+        owner = getattr(module, class_name) if class_name else module
+        setattr(owner, attribute, timed(getattr(owner, attribute), label))
+    cpu_start = time.process_time()
+
+    def write() -> None:
+        Path(stats_path).write_text(json.dumps({"cpu_s": time.process_time() - cpu_start, "calls": totals}))
+    atexit.register(write)
+
+
+def render(stats: dict, report: dict) -> str:
+    calls = stats["calls"]
+    frames = calls["frame: 5 control periods"][0]
+    loop_s = calls["the simulator's main loop"][1]
+    prov = code_provenance()
+    lines = ["# Where the simulator's time goes, per 20 ms frame",
+             "",
+             f"Made at commit {prov['commit'][:12]}{' (dirty tree)' if prov['dirty'] else ''}, "
+             f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {os.cpu_count()} cores, {cpu_model()}.",
+             "",
+             f"`python -m tools.frame_costs --localization {report['localization']}`: {report['dots_planned']} dots, "
+             f"{report['sim_time_s']:.0f} s simulated in {report['wall_time_s']:.1f} s (RTF {report['real_time_factor']:.1f}), "
+             f"{frames} frames; the simulator's loop {loop_s:.2f} s wall, {stats['cpu_s']:.2f} s CPU in the process "
+             f"(start-up included). Each timed call costs ~0.5 µs more than it would.",
+             "",
+             "| call | calls per frame | µs per call | µs per frame | share of the loop |",
+             "|---|---|---|---|---|"]
+    for _, _, _, label in TIMED[1:]:
+        count, total_s = calls.get(label, (0, 0.0))
+        if count:
+            lines.append(f"| {label.strip()} | {count / frames:.2f} | {total_s / count * 1e6:.1f} | "
+                         f"{total_s / frames * 1e6:.1f} | {100 * total_s / loop_s:.1f} % |")
+    lines.append(f"| the whole loop | 1 | {loop_s / frames * 1e6:.1f} | {loop_s / frames * 1e6:.1f} | 100 % |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m tools.frame_costs", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--localization", choices=["gt", "vo"], default="gt")
+    p.add_argument("--drawing", help="the drawing (default: the scenario's)")
+    p.add_argument("--instance", type=int, default=5)
+    p.add_argument("--out", help="also write the table here")
+    args = p.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        shim, stats_path, run_out = Path(tmp) / "shim", Path(tmp) / "stats.json", Path(tmp) / "run"
+        shim.mkdir()
+        (shim / "sitecustomize.py").write_text(
+            "import os, sys\n"
+            f"if sys.orig_argv[sys.orig_argv.index('-m') + 1:][:1] == ['sim_bridge'] and '{STATS_ENV}' in os.environ:\n"
+            f"    import tools.frame_costs\n    tools.frame_costs.install(os.environ['{STATS_ENV}'])\n")
+        env = dict(os.environ, **{STATS_ENV: str(stats_path)},
+                   PYTHONPATH=os.pathsep.join([str(shim), str(REPO), os.environ.get("PYTHONPATH", "")]))
+        cmd = [sys.executable, "-m", "tools.run", "--localization", args.localization, "--instance", str(args.instance),
+               "--out", str(run_out), "--quiet"] + (["--drawing", args.drawing] if args.drawing else [])
+        code = subprocess.run(cmd, cwd=REPO, env=env).returncode
+        if code != 0 or not stats_path.exists():
+            print(f"tools.frame_costs: error: the run exited {code} without the simulator's timers", file=sys.stderr)
+            return 1
+        md = render(json.loads(stats_path.read_text()), json.loads((run_out / "report.json").read_text()))
+    print(md)
+    if args.out:
+        Path(args.out).write_text(md)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
