@@ -21,8 +21,14 @@ def vehicle(tmp_path_factory):
     proc = subprocess.Popen([sys.executable, "-m", "sim_bridge", "--scenario", "open", "--speed", str(SPEED),
                              "--instance", str(INSTANCE), "--state-dir", str(state)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
-    time.sleep(1.0)
-    yield LinkPorts.for_instance(INSTANCE)
+    ports = LinkPorts.for_instance(INSTANCE)
+    from pymavlink import mavutil
+    probe = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports.gcs_remote}")  # up once it is heard, not after a sleep
+    try:
+        assert probe.recv_match(type="HEARTBEAT", blocking=True, timeout=30) is not None, "the vehicle never spoke"
+    finally:
+        probe.close()
+    yield ports
     proc.terminate()
     proc.wait(10)
 

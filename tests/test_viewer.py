@@ -3,7 +3,6 @@ import os
 import shutil
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -32,7 +31,8 @@ def test_viewer_runs_on_a_display_and_stops_cleanly(tmp_path, display):
     try:
         conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{LinkPorts.for_instance(INSTANCE).gcs_remote}")
         assert conn.recv_match(type="ATTITUDE", blocking=True, timeout=20) is not None  # simulating, window open
-        time.sleep(1.0)
+        for _ in range(20):  # it goes on simulating with the window open (counted, not timed)
+            assert conn.recv_match(type="ATTITUDE", blocking=True, timeout=10) is not None
         assert sim.poll() is None
     finally:
         sim.terminate()

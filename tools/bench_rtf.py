@@ -11,8 +11,9 @@ grid drawings of 35, 140 and 560 dots at one spacing (it must stay flat: no
 part of the stack may slow down with the number of dots).  ``--against REV``
 also flies the 140-dot missions with the code of REV (a git worktree),
 alternating with HEAD, for a before/after that a machine whose speed drifts
-cannot fake; a fixed pure-Python loop timed at the start and the end says
-how fast the machine was.  Writes ``results/bench.md`` (``--out``) with the
+cannot fake; a fixed pure-Python loop timed at the start and the end, and
+around every run, says how fast the machine was (``--repeats N`` flies each
+140-dot mission N times: one moment is a lottery on a shared host).  Writes ``results/bench.md`` (``--out``) with the
 machine and the commit.  A benchmark, not a test: run it on an idle machine.
 """
 from __future__ import annotations
@@ -50,6 +51,7 @@ class BenchRun:
     rtf: float
     usage: dict  # role -> (cpu_s, peak_rss_mb)
     exit_code: int
+    speed_index_s: tuple[float, float]  # the machine's Python speed just before and just after the run
 
 
 def cpu_model() -> str:
@@ -86,6 +88,7 @@ def run_once(label: str, localization: str, drawing: str | None, instance: int, 
         cmd = [sys.executable, "-m", "tools.run", "--localization", localization, "--instance", str(instance),
                "--out", tmp, "--quiet"] + (["--drawing", drawing] if drawing else []) + (
                ["--ideal"] if world == "ideal" else [])
+        speed_before = python_speed_index_s()
         start = time.monotonic()
         proc = subprocess.Popen(cmd, cwd=code)
         sampler = TreeSampler(proc.pid).start()
@@ -94,7 +97,8 @@ def run_once(label: str, localization: str, drawing: str | None, instance: int, 
         usage = sampler.stop()
         r = json.loads((Path(tmp) / "report.json").read_text())
     return BenchRun(label, localization, world, r["dots_planned"], r["sim_time_s"], r["wall_time_s"], total_wall_s,
-                    r["real_time_factor"], {u.role: (u.cpu_s, u.peak_rss_mb) for u in usage.values()}, exit_code)
+                    r["real_time_factor"], {u.role: (u.cpu_s, u.peak_rss_mb) for u in usage.values()}, exit_code,
+                    (speed_before, python_speed_index_s()))
 
 
 def step_limit() -> dict:
@@ -178,9 +182,12 @@ def render(runs: list[BenchRun], grids: list[BenchRun], limit: dict, wall_s: flo
         "",
         "## The 140-dot flat mission",
         "",
-        "| world | localization | sim s | wall s | RTF | % of bare MuJoCo | " + " | ".join(
+        "Each run's speed index is measured just before and just after it: the machine's speed moves by up to 2× "
+        "within minutes, and each row is only as fast as its moment.",
+        "",
+        "| world | localization | sim s | wall s | RTF | speed index before / after (s) | % of bare MuJoCo | " + " | ".join(
             f"{r} CPU ms/sim s | {r} peak RSS MB" for r in ROLES) + " | whole run wall s | exit |",
-        "|" + "---|" * (6 + 2 * len(ROLES) + 2),
+        "|" + "---|" * (7 + 2 * len(ROLES) + 2),
     ]
     for run in runs:
         cells = []
@@ -188,17 +195,18 @@ def render(runs: list[BenchRun], grids: list[BenchRun], limit: dict, wall_s: flo
             cpu_s, rss = run.usage.get(role, (float("nan"), float("nan")))
             cells += [f"{1000.0 * cpu_s / run.sim_time_s:.1f}", f"{rss:.0f}"]
         lines.append(f"| {run.world} | {run.localization} | {run.sim_time_s:.0f} | {run.wall_time_s:.1f} | {run.rtf:.1f} | "
+                     f"{run.speed_index_s[0]:.3f} / {run.speed_index_s[1]:.3f} | "
                      f"{100.0 * run.rtf / limit['mj_step_rtf']:.0f} % | " + " | ".join(cells)
                      + f" | {run.total_wall_s:.1f} | {run.exit_code} |")
     lines += ["", "## Cost per dot (gt, rough world, grid drawings at one spacing)", "",
               f"Grids of {GRID_SPACING_M * 100:.0f} cm spacing; wall and CPU per dot must not grow with the "
               "drawing.", "",
-              "| dots | sim s | wall s | RTF | sim s per dot | wall ms per dot | CPU ms per dot (all processes) | "
-              "mission peak RSS MB | exit |", "|---|---|---|---|---|---|---|---|---|"]
+              "| dots | sim s | wall s | RTF | speed index before / after (s) | sim s per dot | wall ms per dot | "
+              "CPU ms per dot (all processes) | mission peak RSS MB | exit |", "|---|---|---|---|---|---|---|---|---|---|"]
     for run in grids:
         cpu_s = sum(c for c, _ in run.usage.values())
         lines.append(f"| {run.dots} | {run.sim_time_s:.0f} | {run.wall_time_s:.1f} | {run.rtf:.1f} | "
-                     f"{run.sim_time_s / run.dots:.2f} | {1000.0 * run.wall_time_s / run.dots:.0f} | "
+                     f"{run.speed_index_s[0]:.3f} / {run.speed_index_s[1]:.3f} | {run.sim_time_s / run.dots:.2f} | {1000.0 * run.wall_time_s / run.dots:.0f} | "
                      f"{1000.0 * cpu_s / run.dots:.0f} | {run.usage.get('mission', (0, 0))[1]:.0f} | "
                      f"{run.exit_code} |")
     return "\n".join(lines + before_after) + "\n"
@@ -212,6 +220,7 @@ def main(argv: list[str] | None = None) -> int:
                    help="the 140-dot missions in the scenario's rough world and in the ideal one (--ideal)")
     p.add_argument("--grids", type=int, nargs="*", default=sorted(GRID_SHAPES), choices=sorted(GRID_SHAPES),
                    help="cost-per-dot drawings (none: skip)")
+    p.add_argument("--repeats", type=int, default=1, help="fly each 140-dot mission this many times (one row each)")
     p.add_argument("--instance", type=int, default=5)
     p.add_argument("--against", metavar="REV", help="also fly the 140-dot missions with the code of REV")
     p.add_argument("--rounds", type=int, default=2, help="with --against: old/new pairs per localization")
@@ -221,10 +230,11 @@ def main(argv: list[str] | None = None) -> int:
     speed_start = python_speed_index_s()
     limit = step_limit()
     runs = []
-    for world in args.worlds:
-        for loc in args.localizations:
-            runs.append(run_once(f"140 {loc}", loc, None, args.instance, world=world))
-            print(f"{world} {loc}: RTF {runs[-1].rtf:.1f}", flush=True)
+    for _ in range(args.repeats):
+        for world in args.worlds:
+            for loc in args.localizations:
+                runs.append(run_once(f"140 {loc}", loc, None, args.instance, world=world))
+                print(f"{world} {loc}: RTF {runs[-1].rtf:.1f}", flush=True)
     grids = []
     with tempfile.TemporaryDirectory() as tmp:
         for dots in args.grids:

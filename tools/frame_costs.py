@@ -1,14 +1,14 @@
-"""Where the simulator's time goes, per 20 ms lockstep frame: one ``dotpaint run`` with timers.
+"""Where the time goes, per 20 ms lockstep frame: one ``dotpaint run`` with timers in two processes.
 
 ``python -m tools.frame_costs [--localization gt|vo] [--drawing CSV] [--instance N] [--out FILE]``
 
 Samplers (py-spy) misplace time spent in system calls on this kind of host: py-spy put 31 % of the
 simulator's samples in ``sendto`` where a timer around it measured 8 %.  This tool wraps the
-simulator's per-frame calls in ``time.perf_counter`` timers instead, inside the real process of a real
-run (MAVLink over loopback UDP, zenoh, the mission computer answering every frame), and prints each
-call's count per frame, its mean and its share of the simulator's wall time.  The timers go in through
-a ``sitecustomize`` on ``PYTHONPATH`` that acts only in the simulator process, so the code measured is
-the code a run executes, unchanged.  Each timed call costs about half a microsecond more; nested
+per-frame calls of the simulator and of the mission computer in ``time.perf_counter`` timers instead,
+inside the real processes of a real run (MAVLink over loopback UDP, zenoh, lockstep), and prints each
+call's count per frame, its mean and its share of its process's main loop.  The timers go in through a
+``sitecustomize`` on ``PYTHONPATH`` that acts only in those two processes, so the code measured is the
+code a run executes, unchanged.  Each timed call costs about half a microsecond more; nested
 timers count inside their parents.
 """
 from __future__ import annotations
@@ -28,29 +28,44 @@ from tools.bench_rtf import cpu_model
 from tools.provenance import REPO, code_provenance
 
 STATS_ENV = "DOTPAINT_FRAME_COSTS"  # where the simulator writes its timers (set only by this tool)
-# (module, class or None for a module function, attribute, label), outermost first
-TIMED = (
-    ("sim_bridge.main", "SimRunner", "run", "the simulator's main loop"),
-    ("sim_bridge.main", "SimRunner", "frame", "frame: 5 control periods"),
-    ("autopilot.node", "AutopilotNode", "tick", "  autopilot tick (250 Hz)"),
-    ("autopilot.node", None, "queue_due", "    streams: schedule and build"),
-    ("autopilot.commander", "Commander", "step", "    commander"),
-    ("autopilot.control", "MulticopterController", "update", "    controller"),
-    ("autopilot.vision_source", "VisionPositionSource", "on_imu", "    vision attitude filter (vo)"),
-    ("sim_bridge.tracker_link", "TrackerLink", "step", "  tracker model (vo)"),
-    ("sim_bridge.vehicle", "SimVehicle", "step", "  vehicle step (2 mj_step + forces, IMU, pose)"),
-    ("sim_bridge.main", "SimRunner", "_mark_frame", "mark frame: pack, sign, send"),
-    ("autopilot.link", "UdpLink", "_pack", "  pack + sign one message (+ tlog)"),
-    ("autopilot.link", "UdpLink", "send_bytes", "  sendto"),
-    ("sim_bridge.main", "SimRunner", "wait_for_mission", "wait for the mission computer's answer"),
-    ("select", None, "select", "  select (blocked: the answer not there yet)"),
-    ("autopilot.link", "UdpLink", "receive", "  receive + decode"),
-    ("autopilot.node", "AutopilotNode", "dispatch", "  apply a message"),
-)
+# per process (its ``-m`` module): (module, class or None for a module function, attribute, label), outermost
+# first; each process's first entry is its main loop
+TIMED = {
+    "sim_bridge": (
+        ("sim_bridge.main", "SimRunner", "run", "the simulator's main loop"),
+        ("sim_bridge.main", "SimRunner", "frame", "frame: 5 control periods"),
+        ("autopilot.node", "AutopilotNode", "tick", "  autopilot tick (250 Hz)"),
+        ("autopilot.node", None, "queue_due", "    streams: schedule and build"),
+        ("autopilot.commander", "Commander", "step", "    commander"),
+        ("autopilot.control", "MulticopterController", "update", "    controller"),
+        ("autopilot.vision_source", "VisionPositionSource", "on_imu", "    vision attitude filter (vo)"),
+        ("sim_bridge.tracker_link", "TrackerLink", "step", "  tracker model (vo)"),
+        ("sim_bridge.vehicle", "SimVehicle", "step", "  vehicle step (2 mj_step + forces, IMU, pose)"),
+        ("sim_bridge.main", "SimRunner", "_mark_frame", "mark frame: pack, sign, send"),
+        ("autopilot.link", "UdpLink", "_pack", "  pack + sign one message (+ tlog)"),
+        ("autopilot.link", "UdpLink", "send_bytes", "  sendto"),
+        ("sim_bridge.main", "SimRunner", "wait_for_mission", "wait for the mission computer's answer"),
+        ("select", None, "select", "  select (blocked: the answer not there yet)"),
+        ("autopilot.link", "UdpLink", "receive", "  receive + decode"),
+        ("autopilot.node", "AutopilotNode", "dispatch", "  apply a message"),
+    ),
+    "mission": (
+        ("mission.main", "MissionComputer", "run", "the mission computer's main loop"),
+        ("select", None, "select", "select (blocked: waiting for a frame)"),
+        ("mission.link", "VehicleLink", "receive", "receive + decode"),
+        ("mission.main", "MissionComputer", "handle", "handle one message"),
+        ("mission.onboard_localization", "OnboardLocalization", "imu", "  EKF: IMU sample (vo)"),
+        ("mission.onboard_localization", "OnboardLocalization", "tracker", "  EKF: tracker pose and replay (vo)"),
+        ("mission.painter", "PaintMission", "imu", "  contact detection"),
+        ("mission.main", "MissionComputer", "tick", "answer the frame: mission tick"),
+        ("mission.painter", "PaintMission", "tick", "  painter"),
+        ("mission.link", "VehicleLink", "send", "  pack, sign, send"),
+    ),
+}
 
 
-def install(stats_path: str) -> None:
-    """In the simulator process: wrap every TIMED call, write the totals at exit."""
+def install(process: str, stats_path: str) -> None:
+    """In the ``process`` (its ``-m`` module): wrap its TIMED calls, write the totals at exit."""
     import importlib
     totals: dict[str, list] = collections.defaultdict(lambda: [0, 0.0])
 
@@ -65,7 +80,7 @@ def install(stats_path: str) -> None:
                 entry[1] += time.perf_counter() - start
         return wrapper
 
-    for module_name, class_name, attribute, label in TIMED:
+    for module_name, class_name, attribute, label in TIMED[process]:
         module = importlib.import_module(module_name)
         owner = getattr(module, class_name) if class_name else module
         setattr(owner, attribute, timed(getattr(owner, attribute), label))
@@ -76,29 +91,31 @@ def install(stats_path: str) -> None:
     atexit.register(write)
 
 
-def render(stats: dict, report: dict) -> str:
-    calls = stats["calls"]
-    frames = calls["frame: 5 control periods"][0]
-    loop_s = calls["the simulator's main loop"][1]
+def render(stats: dict[str, dict], report: dict) -> str:
+    """One table per process; counts per frame of the simulator (the lockstep frame both work on)."""
+    frames = stats["sim_bridge"]["calls"]["frame: 5 control periods"][0]
     prov = code_provenance()
-    lines = ["# Where the simulator's time goes, per 20 ms frame",
+    lines = ["# Where the time goes, per 20 ms lockstep frame",
              "",
              f"Made at commit {prov['commit'][:12]}{' (dirty tree)' if prov['dirty'] else ''}, "
              f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {os.cpu_count()} cores, {cpu_model()}.",
              "",
              f"`python -m tools.frame_costs --localization {report['localization']}`: {report['dots_planned']} dots, "
              f"{report['sim_time_s']:.0f} s simulated in {report['wall_time_s']:.1f} s (RTF {report['real_time_factor']:.1f}), "
-             f"{frames} frames; the simulator's loop {loop_s:.2f} s wall, {stats['cpu_s']:.2f} s CPU in the process "
-             f"(start-up included). Each timed call costs ~0.5 µs more than it would.",
-             "",
-             "| call | calls per frame | µs per call | µs per frame | share of the loop |",
-             "|---|---|---|---|---|"]
-    for _, _, _, label in TIMED[1:]:
-        count, total_s = calls.get(label, (0, 0.0))
-        if count:
-            lines.append(f"| {label.strip()} | {count / frames:.2f} | {total_s / count * 1e6:.1f} | "
-                         f"{total_s / frames * 1e6:.1f} | {100 * total_s / loop_s:.1f} % |")
-    lines.append(f"| the whole loop | 1 | {loop_s / frames * 1e6:.1f} | {loop_s / frames * 1e6:.1f} | 100 % |")
+             f"{frames} frames. Each timed call costs ~0.5 µs more than it would; nested calls count inside their parents."]
+    for process, timed in TIMED.items():
+        calls, main_loop = stats[process]["calls"], timed[0][3]
+        loop_s = calls[main_loop][1]
+        lines += ["", f"**{main_loop}**: {loop_s:.2f} s wall, {stats[process]['cpu_s']:.2f} s CPU in the process "
+                  "(start-up included).", "",
+                  "| call | calls per frame | µs per call | µs per frame | share of the loop |",
+                  "|---|---|---|---|---|"]
+        for _, _, _, label in timed[1:]:
+            count, total_s = calls.get(label, (0, 0.0))
+            if count:
+                lines.append(f"| {label.strip()} | {count / frames:.2f} | {total_s / count * 1e6:.1f} | "
+                             f"{total_s / frames * 1e6:.1f} | {100 * total_s / loop_s:.1f} % |")
+        lines.append(f"| the whole loop | 1 | {loop_s / frames * 1e6:.1f} | {loop_s / frames * 1e6:.1f} | 100 % |")
     return "\n".join(lines) + "\n"
 
 
@@ -115,17 +132,23 @@ def main(argv: list[str] | None = None) -> int:
         shim.mkdir()
         (shim / "sitecustomize.py").write_text(
             "import os, sys\n"
-            f"if sys.orig_argv[sys.orig_argv.index('-m') + 1:][:1] == ['sim_bridge'] and '{STATS_ENV}' in os.environ:\n"
-            f"    import tools.frame_costs\n    tools.frame_costs.install(os.environ['{STATS_ENV}'])\n")
+            "module = sys.orig_argv[sys.orig_argv.index('-m') + 1] if '-m' in sys.orig_argv else None\n"
+            f"if module in {sorted(TIMED)!r} and '{STATS_ENV}' in os.environ:\n"
+            "    import tools.frame_costs\n"
+            f"    tools.frame_costs.install(module, os.environ['{STATS_ENV}'] + '.' + module + '.json')\n")
         env = dict(os.environ, **{STATS_ENV: str(stats_path)},
                    PYTHONPATH=os.pathsep.join([str(shim), str(REPO), os.environ.get("PYTHONPATH", "")]))
         cmd = [sys.executable, "-m", "tools.run", "--localization", args.localization, "--instance", str(args.instance),
                "--out", str(run_out), "--quiet"] + (["--drawing", args.drawing] if args.drawing else [])
         code = subprocess.run(cmd, cwd=REPO, env=env).returncode
-        if code != 0 or not stats_path.exists():
-            print(f"tools.frame_costs: error: the run exited {code} without the simulator's timers", file=sys.stderr)
+        paths = {process: Path(f"{stats_path}.{process}.json") for process in TIMED}
+        missing = [process for process, path in paths.items() if not path.exists()]
+        if code != 0 or missing:
+            print(f"tools.frame_costs: error: the run exited {code}; no timers from {missing or 'nobody missing'}",
+                  file=sys.stderr)
             return 1
-        md = render(json.loads(stats_path.read_text()), json.loads((run_out / "report.json").read_text()))
+        md = render({process: json.loads(path.read_text()) for process, path in paths.items()},
+                    json.loads((run_out / "report.json").read_text()))
     print(md)
     if args.out:
         Path(args.out).write_text(md)
