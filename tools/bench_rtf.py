@@ -52,6 +52,7 @@ class BenchRun:
     usage: dict  # role -> (cpu_s, peak_rss_mb)
     exit_code: int
     speed_index_s: tuple[float, float]  # the machine's Python speed just before and just after the run
+    steal_fraction: float  # of the machine's CPU time during the run, taken by the hypervisor for others
 
 
 def cpu_model() -> str:
@@ -68,6 +69,13 @@ def grid_drawing(path: Path, dots: int) -> Path:
     save_drawing(path, [Dot(round(x0 + c * GRID_SPACING_M, 4), round(z0 + r * GRID_SPACING_M, 4))
                         for r in range(rows) for c in range(cols)])
     return path
+
+
+def cpu_times() -> tuple[int, int]:
+    """(steal, total) clock ticks of all CPUs since boot, from /proc/stat's ``cpu`` line."""
+    with open("/proc/stat") as f:
+        fields = [int(v) for v in f.readline().split()[1:]]
+    return fields[7] if len(fields) > 7 else 0, sum(fields[:8])
 
 
 def python_speed_index_s() -> float:
@@ -89,16 +97,19 @@ def run_once(label: str, localization: str, drawing: str | None, instance: int, 
                "--out", tmp, "--quiet"] + (["--drawing", drawing] if drawing else []) + (
                ["--ideal"] if world == "ideal" else [])
         speed_before = python_speed_index_s()
+        steal_before, total_before = cpu_times()
         start = time.monotonic()
         proc = subprocess.Popen(cmd, cwd=code)
         sampler = TreeSampler(proc.pid).start()
         exit_code = proc.wait()
         total_wall_s = time.monotonic() - start
         usage = sampler.stop()
+        steal_after, total_after = cpu_times()
         r = json.loads((Path(tmp) / "report.json").read_text())
     return BenchRun(label, localization, world, r["dots_planned"], r["sim_time_s"], r["wall_time_s"], total_wall_s,
                     r["real_time_factor"], {u.role: (u.cpu_s, u.peak_rss_mb) for u in usage.values()}, exit_code,
-                    (speed_before, python_speed_index_s()))
+                    (speed_before, python_speed_index_s()),
+                    (steal_after - steal_before) / max(1, total_after - total_before))
 
 
 def step_limit() -> dict:
@@ -182,12 +193,13 @@ def render(runs: list[BenchRun], grids: list[BenchRun], limit: dict, wall_s: flo
         "",
         "## The 140-dot flat mission",
         "",
-        "Each run's speed index is measured just before and just after it: the machine's speed moves by up to 2× "
-        "within minutes, and each row is only as fast as its moment.",
+        "Each run's speed index is measured just before and just after it, and its steal (the share of the "
+        "machine's CPU time the hypervisor gave to others during the run, /proc/stat): this host's speed moves by "
+        "up to 2× within minutes, and each row is only as fast as its moment.",
         "",
-        "| world | localization | sim s | wall s | RTF | speed index before / after (s) | % of bare MuJoCo | " + " | ".join(
-            f"{r} CPU ms/sim s | {r} peak RSS MB" for r in ROLES) + " | whole run wall s | exit |",
-        "|" + "---|" * (7 + 2 * len(ROLES) + 2),
+        "| world | localization | sim s | wall s | RTF | speed index before / after (s) | steal | % of bare MuJoCo | "
+        + " | ".join(f"{r} CPU ms/sim s | {r} peak RSS MB" for r in ROLES) + " | whole run wall s | exit |",
+        "|" + "---|" * (8 + 2 * len(ROLES) + 2),
     ]
     for run in runs:
         cells = []
@@ -195,18 +207,19 @@ def render(runs: list[BenchRun], grids: list[BenchRun], limit: dict, wall_s: flo
             cpu_s, rss = run.usage.get(role, (float("nan"), float("nan")))
             cells += [f"{1000.0 * cpu_s / run.sim_time_s:.1f}", f"{rss:.0f}"]
         lines.append(f"| {run.world} | {run.localization} | {run.sim_time_s:.0f} | {run.wall_time_s:.1f} | {run.rtf:.1f} | "
-                     f"{run.speed_index_s[0]:.3f} / {run.speed_index_s[1]:.3f} | "
+                     f"{run.speed_index_s[0]:.3f} / {run.speed_index_s[1]:.3f} | {100 * run.steal_fraction:.0f} % | "
                      f"{100.0 * run.rtf / limit['mj_step_rtf']:.0f} % | " + " | ".join(cells)
                      + f" | {run.total_wall_s:.1f} | {run.exit_code} |")
     lines += ["", "## Cost per dot (gt, rough world, grid drawings at one spacing)", "",
               f"Grids of {GRID_SPACING_M * 100:.0f} cm spacing; wall and CPU per dot must not grow with the "
               "drawing.", "",
-              "| dots | sim s | wall s | RTF | speed index before / after (s) | sim s per dot | wall ms per dot | "
-              "CPU ms per dot (all processes) | mission peak RSS MB | exit |", "|---|---|---|---|---|---|---|---|---|---|"]
+              "| dots | sim s | wall s | RTF | speed index before / after (s) | steal | sim s per dot | wall ms per dot | "
+              "CPU ms per dot (all processes) | mission peak RSS MB | exit |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for run in grids:
         cpu_s = sum(c for c, _ in run.usage.values())
         lines.append(f"| {run.dots} | {run.sim_time_s:.0f} | {run.wall_time_s:.1f} | {run.rtf:.1f} | "
-                     f"{run.speed_index_s[0]:.3f} / {run.speed_index_s[1]:.3f} | {run.sim_time_s / run.dots:.2f} | {1000.0 * run.wall_time_s / run.dots:.0f} | "
+                     f"{run.speed_index_s[0]:.3f} / {run.speed_index_s[1]:.3f} | {100 * run.steal_fraction:.0f} % | "
+                     f"{run.sim_time_s / run.dots:.2f} | {1000.0 * run.wall_time_s / run.dots:.0f} | "
                      f"{1000.0 * cpu_s / run.dots:.0f} | {run.usage.get('mission', (0, 0))[1]:.0f} | "
                      f"{run.exit_code} |")
     return "\n".join(lines + before_after) + "\n"
