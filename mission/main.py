@@ -219,7 +219,7 @@ class MissionComputer:
         while not self.stop and not (self.args.exit_when_done and self.mission.done):
             ready, _, _ = select.select([self.link.fileno()], [], [], 0.05)
             messages = self.link.receive() if ready else []
-            if self._link_lost():  # right after draining the socket: a thawed process's backlog counts
+            if self._link_lost(messages):  # right after draining the socket: a thawed process's backlog counts
                 return 3
             for msg in messages:
                 was_running = self.mission.running
@@ -249,14 +249,24 @@ class MissionComputer:
         elif self._last_setpoint is not None:
             self.link.send(self._last_setpoint)  # its answer was lost: the same answer, freshly signed
 
-    def _link_lost(self) -> bool:
-        """The autopilot (the simulator) went silent: say so and stop; the journal keeps the mission."""
-        heard = self.link.last_heard_s
-        if heard < 0 or time.monotonic() - heard < LINK_LOST_S:
+    def _link_lost(self, messages: list) -> bool:
+        """The autopilot (the simulator) went silent: say so and stop; the journal keeps the mission.
+
+        Silence is judged on a drained socket: a process frozen between its read and this check (a 3 s
+        SIGSTOP in test_faults once landed there, and the thawed mission computer declared a live link lost)
+        reads its backlog first, onto ``messages``, in order."""
+        if not self._silent():
+            return False
+        messages.extend(self.link.receive())
+        if not self._silent():
             return False
         self.mission.fail(self.vehicle.time_s, f"vehicle link lost: no MAVLink from the autopilot for {LINK_LOST_S:.0f} s")
         print(f"dotpaint mission: error: {self.mission.message}", file=sys.stderr, flush=True)
         return True
+
+    def _silent(self) -> bool:
+        heard = self.link.last_heard_s
+        return heard >= 0 and time.monotonic() - heard >= LINK_LOST_S
 
     def _repeat_status(self) -> None:
         now = time.monotonic()

@@ -214,3 +214,32 @@ def test_a_runaway_estimate_is_streamed_saturated_not_a_crash():
     msg = telemetry.global_position_int(mav, pose, SimpleNamespace(home_ned=np.zeros(3)))
     (parsed,) = parse_datagram(mavlink.MAVLink(None), pack_message(mav, msg))
     assert (parsed.vx, parsed.vy, parsed.vz) == (32767, -32768, 2850)
+
+
+def test_a_mission_computer_frozen_between_its_read_and_its_silence_check_keeps_a_live_link(tmp_path):
+    """A 3 s SIGSTOP that lands right after a read leaves the last-heard time 3 s old at the check, with the
+    frames sent meanwhile waiting on the socket (seen once in test_faults' freeze at `retreat`: the thawed
+    mission computer declared the link lost).  The check reads that backlog before it judges silence."""
+    import zenoh
+
+    from dotpaint import bus
+    from mission.main import LINK_LOST_S, MissionComputer, parse_args
+    args = parse_args(["--instance", "20", "--journal", str(tmp_path / "journal.jsonl")])
+    with zenoh.open(bus.loopback_config(listen_port=args.zenoh_port)) as session, \
+            socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as autopilot:
+        computer = MissionComputer(args, session)
+        try:
+            autopilot.bind(("127.0.0.1", 0))
+            beat = lambda: autopilot.sendto(AUTOPILOT.heartbeat_encode(2, 12, 0, 0, 3).pack(AUTOPILOT),
+                                            ("127.0.0.1", args.port))
+            beat()
+            assert len(drain(computer.link)) == 1
+            computer.link.last_heard_s -= LINK_LOST_S + 0.5  # the freeze, right after that read
+            beat()  # a frame that came during the freeze
+            select.select([computer.link.sock], [], [], 5)
+            backlog = []
+            assert computer._link_lost(backlog) is False and [m.get_type() for m in backlog] == ["HEARTBEAT"]
+            computer.link.last_heard_s -= LINK_LOST_S + 0.5  # and now a real silence: nothing waits
+            assert computer._link_lost([]) is True and "vehicle link lost" in computer.mission.message
+        finally:
+            computer.link.close()
