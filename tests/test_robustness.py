@@ -2,7 +2,6 @@
 import os
 import select
 import socket
-import time
 from types import SimpleNamespace
 
 import numpy as np
@@ -198,7 +197,7 @@ def test_a_read_takes_a_bounded_batch_in_order_and_leaves_the_rest_queued():
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             for i in range(MAX_DATAGRAMS_PER_READ + 44):
                 s.sendto(i.to_bytes(2, "big"), ("127.0.0.1", 29122))
-        time.sleep(0.2)  # loopback delivery; the counts below do not depend on time
+        assert select.select([reader], [], [], 5)[0]  # delivered (Linux's loopback delivers within sendto)
         first, rest = receive_all(reader), receive_all(reader)
         got = [int.from_bytes(data, "big") for data, _ in first + rest]
         assert len(first) == MAX_DATAGRAMS_PER_READ and got == list(range(MAX_DATAGRAMS_PER_READ + 44))
