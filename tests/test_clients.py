@@ -6,6 +6,7 @@ import sys
 import time
 
 import pytest
+from pymavlink import mavutil
 
 from dotpaint.px4 import LinkPorts
 
@@ -22,7 +23,6 @@ def vehicle(tmp_path_factory):
                              "--instance", str(INSTANCE), "--state-dir", str(state)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     ports = LinkPorts.for_instance(INSTANCE)
-    from pymavlink import mavutil
     probe = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports.gcs_remote}")  # up once it is heard, not after a sleep
     try:
         assert probe.recv_match(type="HEARTBEAT", blocking=True, timeout=30) is not None, "the vehicle never spoke"

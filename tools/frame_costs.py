@@ -27,7 +27,7 @@ from pathlib import Path
 from tools.bench_rtf import cpu_model
 from tools.provenance import REPO, code_provenance
 
-STATS_ENV = "DOTPAINT_FRAME_COSTS"  # where the simulator writes its timers (set only by this tool)
+STATS_ENV = "DOTPAINT_FRAME_COSTS"  # the stem of the files the timed processes write (set only by this tool)
 # per process (its ``-m`` module): (module, class or None for a module function, attribute, label), outermost
 # first; each process's first entry is its main loop
 TIMED = {
@@ -144,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
         paths = {process: Path(f"{stats_path}.{process}.json") for process in TIMED}
         missing = [process for process, path in paths.items() if not path.exists()]
         if code != 0 or missing:
-            print(f"tools.frame_costs: error: the run exited {code}; no timers from {missing or 'nobody missing'}",
+            print(f"tools.frame_costs: error: the run exited {code}" + (f"; no timers from {missing}" if missing else ""),
                   file=sys.stderr)
             return 1
         md = render({process: json.loads(path.read_text()) for process, path in paths.items()},
