@@ -114,7 +114,26 @@ def test_classic_grpc_mavsdk_sees_a_px4_quadrotor(vehicle):
     assert str(mode) == "HOLD" and armed is False and battery.remaining_percent > 0
 
 
+def _sys_status_logged(tlog) -> list:
+    """The SYS_STATUS MAVProxy has logged so far (its mav.tlog, being written: a torn last record is skipped)."""
+    if not tlog.exists():
+        return []
+    log = mavutil.mavlink_connection(str(tlog))
+    messages = []
+    while (msg := log.recv_match(type="SYS_STATUS")) is not None:
+        messages.append(msg)
+    log.close()
+    return messages
+
+
 def test_mavproxy_detects_the_vehicle_and_its_mode(vehicle, tmp_path):
+    """MAVProxy names the vehicle and its mode, and the SYS_STATUS it received pass its fence module's rule.
+
+    No window of wall clock: the test goes on once MAVProxy has said both lines and logged two SYS_STATUS
+    (mav.tlog).  Its fence module says "fence breach" when a SYS_STATUS's geofence health bit is clear
+    (mavproxy_fence.py); the test applies that rule to the messages MAVProxy logged, because its "fence ..."
+    lines themselves came incomplete (with the bit cleared on purpose: "fence present" and then nothing, in 3
+    runs of 4, though four SYS_STATUS were logged)."""
     import selectors
     out = subprocess.Popen([sys.executable, "-m", "MAVProxy.mavproxy", f"--master=udpin:127.0.0.1:{vehicle.gcs_remote}",
                             "--non-interactive", f"--state-basedir={tmp_path}"],
@@ -122,12 +141,13 @@ def test_mavproxy_detects_the_vehicle_and_its_mode(vehicle, tmp_path):
     text = ""
     selector = selectors.DefaultSelector()
     selector.register(out.stdout, selectors.EVENT_READ)
-    deadline = time.monotonic() + 20  # a generous bound; it ends 2 s (several SYS_STATUS) after both lines
+    expected = ("Detected vehicle 1:1", "Mode LOITER")
+    deadline = time.monotonic() + 30  # a bound on failure only: the test goes on once the evidence is there
     try:
         while time.monotonic() < deadline:
-            if "Detected vehicle 1:1" in text and "Mode LOITER" in text:
-                deadline = min(deadline, time.monotonic() + 2.0)
-            if selector.select(timeout=0.5):
+            if all(line in text for line in expected) and len(_sys_status_logged(tmp_path / "mav.tlog")) >= 2:
+                break
+            if selector.select(timeout=0.2):
                 line = out.stdout.readline()
                 if not line:
                     break
@@ -135,5 +155,10 @@ def test_mavproxy_detects_the_vehicle_and_its_mode(vehicle, tmp_path):
     finally:
         out.terminate()
         text += out.communicate(timeout=10)[0]
-    assert "Detected vehicle 1:1" in text and "Mode LOITER" in text
-    assert "fence breach" not in text
+    assert all(line in text for line in expected), text
+    fence = mavutil.mavlink.MAV_SYS_STATUS_GEOFENCE
+    statuses = _sys_status_logged(tmp_path / "mav.tlog")
+    assert len(statuses) >= 2 and "fence breach" not in text
+    for m in statuses:  # present, enabled and healthy, as MAVProxy's fence module reads them
+        assert m.onboard_control_sensors_present & m.onboard_control_sensors_enabled \
+            & m.onboard_control_sensors_health & fence == fence, m

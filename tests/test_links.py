@@ -56,8 +56,10 @@ def test_gcs_uploads_through_forwarding_and_late_joiner_sees_it(processes):
     conn = gcs.connect(f"udpin:127.0.0.1:{ports.gcs_remote}")
     gcs.upload_drawing(conn, load_drawing(FIXTURES / "three_dots.csv"))
     with zenoh.open(bus.loopback_config(connect_ports=[mzp])) as session:
-        time.sleep(0.3)
-        snap = bus.from_dict(bus.MissionSnapshot, bus.query_json(session, bus.mission_state_key("v11"))[0])
+        deadline = time.monotonic() + 10  # a bound on failure only: the first answer once the session is connected
+        while not (replies := bus.query_json(session, bus.mission_state_key("v11"), timeout_s=0.5)):
+            assert time.monotonic() < deadline, "the mission computer's state was never answered"
+        snap = bus.from_dict(bus.MissionSnapshot, replies[0])
     assert snap.status.phase == "ready"
     assert [d.kind for d in snap.dots] == ["registration", "drawing", "drawing", "drawing"]
     assert [d.ref_w[0] for d in snap.dots[1:]] == [0.5, 0.0, -0.5]  # right to left
