@@ -22,7 +22,7 @@ import numpy as np
 import zenoh
 
 from dotpaint import airframe, bus, frames
-from dotpaint.lifecycle import stop_on_signals
+from dotpaint.lifecycle import freeze_startup_heap, stop_on_signals
 from dotpaint.mavlink_udp import PortInUse, read_key_file
 from dotpaint.ports import Port, check_free
 from dotpaint.px4 import (AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID, TYPE_MASK_POSITION_YAW, TYPE_MASK_VELOCITY_YAW,
@@ -299,6 +299,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"dotpaint mission: error: {exc}", file=sys.stderr)
             return 2
         stop_on_signals(computer)
+        freeze_startup_heap()
         if args.wait_listener > 0:
             computer.publisher.wait_for_listener(args.wait_listener)
         try:

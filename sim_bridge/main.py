@@ -31,7 +31,7 @@ from autopilot.params import ParamStore
 from autopilot.streams import LinkState
 from autopilot.vision_source import VisionPositionSource
 from dotpaint import bus, frames
-from dotpaint.lifecycle import stop_on_signals
+from dotpaint.lifecycle import freeze_startup_heap, stop_on_signals
 from dotpaint.mavlink_udp import PortInUse
 from dotpaint.ports import Port, check_free
 from dotpaint.px4 import MISSION_COMPUTER_COMPID
@@ -276,6 +276,7 @@ def main(argv: list[str] | None = None) -> int:
     with zenoh.open(bus.loopback_config(listen_port=args.zenoh_port)) as session:
         runner = SimRunner(args, session)
         stop_on_signals(runner)
+        freeze_startup_heap()
         try:
             runner.run()
         finally:

@@ -1,6 +1,7 @@
 """Shared helpers: real processes on loopback, each test on its own ports."""
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -18,6 +19,13 @@ def pytest_configure(config):
     patience (seen on a clean clone: the mission computer took the link for lost)."""
     if not hasattr(config, "workerinput"):
         subprocess.run([sys.executable, "-c", "import sim_bridge.main"], check=True)
+
+
+def pytest_xdist_auto_num_workers(config) -> int:
+    """``-n auto``: one worker more than the cores.  A worker waits much of its time (a mission computer
+    frozen for 3 s on purpose, processes starting, a vehicle at a real-time speed), and the spare one fills
+    those gaps.  Measured on 2 cores: the suite in 190 s with 2 workers, 162 s with 3, 170 s with 4."""
+    return len(os.sched_getaffinity(0)) + 1
 
 
 class Processes:

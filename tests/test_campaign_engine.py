@@ -41,7 +41,7 @@ def test_campaign_on_a_local_cluster_survives_a_killed_worker(tmp_path):
     out = tmp_path / "campaign"
     proc = subprocess.Popen([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "10",
                              "--cases", "paper+gt", "none+gt", "--drawing", str(FIXTURES / "three_dots.csv"), "--ideal",
-                             "--jobs", "2", "--first-instance", str(FIRST_INSTANCE), "--out", str(out)],
+                             "--jobs", "2", "--no-plots", "--first-instance", str(FIRST_INSTANCE), "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     killed = None
     deadline = time.monotonic() + 60
@@ -67,10 +67,9 @@ def test_campaign_on_a_local_cluster_survives_a_killed_worker(tmp_path):
         assert report["phase"] == "complete" and report["dots_painted"] == 4
     rerun = subprocess.run([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "10",
                             "--cases", "paper+gt", "none+gt", "--drawing", str(FIXTURES / "three_dots.csv"), "--ideal",
-                            "--first-instance", str(FIRST_INSTANCE), "--out", str(out)],
+                            "--no-plots", "--first-instance", str(FIRST_INSTANCE), "--out", str(out)],
                            capture_output=True, text=True, timeout=60)
     assert rerun.returncode == 0 and "2 runs already done" in rerun.stdout and "0 to run" in rerun.stdout
-    check_campaign_report(out, tmp_path, len(results))
 
 
 def check_campaign_report(out, tmp_path, runs: int) -> None:
@@ -108,7 +107,7 @@ def test_campaign_on_a_running_cluster_gets_its_runs_back_as_archives(tmp_path):
                                   cwd=worker_dir, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         out = tmp_path / "campaign"
         proc = subprocess.run([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "0",
-                               "--cases", "none+gt", "--drawing", str(drawing), "--scheduler", address, "--no-plots",
+                               "--cases", "none+gt", "--drawing", str(drawing), "--scheduler", address,
                                "--first-instance", str(FIRST_INSTANCE + 20), "--out", str(out)],
                               capture_output=True, text=True, timeout=180)
         drawing.unlink()  # the drawing's content is in the provenance, not its path
@@ -127,3 +126,4 @@ def test_campaign_on_a_running_cluster_gets_its_runs_back_as_archives(tmp_path):
     assert (out / "g+0_none_gt_s1" / "dots.csv").exists() and not list(out.glob(".*"))
     assert not list(worker_dir.rglob("report.json"))  # nothing left on the worker's side
     assert "1 runs already done" in rerun.stdout  # the same drawing elsewhere: the same run
+    check_campaign_report(out, tmp_path, 1)

@@ -125,6 +125,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--drawing", default=str(default_drawing_path()), help="drawing CSV (x_m,z_m)")
     p.add_argument("--no-start", action="store_true", help="upload only")
     p.add_argument("--follow", action="store_true", help="print progress until every dot is painted")
+    p.add_argument("--wait-for-go", action="store_true",
+                   help="read a line from stdin before connecting (a launcher starts the ground station with the "
+                        "vehicle, so that its start-up overlaps theirs, and lets it go when it listens)")
     args = p.parse_args(argv)
     try:
         args.url = args.url or f"udpin:127.0.0.1:{LinkPorts.for_instance(args.instance).gcs_remote}"
@@ -138,6 +141,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         dots = load_drawing(args.drawing)
         check_drawing(args.drawing, dots, None, "viewer")  # the wall is the vehicle's: its count and spacing here
+        if args.wait_for_go:
+            sys.stdin.readline()
         conn = connect(args.url, signing_key=read_key_file(args.signing_key) if args.signing_key else None)
         upload_drawing(conn, dots)
         print(f"uploaded {len(dots)} dots from {args.drawing}", flush=True)

@@ -133,10 +133,19 @@ class Progress:
             self.done.set()
 
 
-def spawn(args_list: list[str], log: Path) -> subprocess.Popen:
+def spawn(args_list: list[str], log: Path, stdin=None) -> subprocess.Popen:
     """A child that stops when this process dies, however it dies (:func:`dotpaint.lifecycle.stop_on_signals`)."""
-    return subprocess.Popen([sys.executable, "-m", *args_list], stdout=open(log, "w"), stderr=subprocess.STDOUT,
-                            env={**os.environ, LAUNCHER_PID_ENV: str(os.getpid())})
+    return subprocess.Popen([sys.executable, "-m", *args_list], stdin=stdin, stdout=open(log, "w"),
+                            stderr=subprocess.STDOUT, env={**os.environ, LAUNCHER_PID_ENV: str(os.getpid())})
+
+
+def let_go(gcs: subprocess.Popen) -> None:
+    """The ground station, started with the vehicle and waiting (``--wait-for-go``), may connect and upload."""
+    try:
+        gcs.stdin.write(b"go\n")
+        gcs.stdin.close()
+    except BrokenPipeError:
+        pass  # it has exited already: the run's loop reads its exit code
 
 
 def stop_all(procs: list[subprocess.Popen]) -> None:
@@ -255,6 +264,9 @@ def main(argv: list[str] | None = None) -> int:
                       *(["--swap-time", str(args.swap_time)] if args.swap_time is not None else [])],
                      out / "sim.log"),
         "mission": spawn(mission_cmd, out / "mission.log"),
+        # its imports overlap the vehicle's start-up; it connects once this process listens (let_go below)
+        "gcs": spawn(["tools.gcs", "--instance", str(args.instance), "--drawing", args.drawing, "--wait-for-go",
+                      *signing], out / "gcs.log", stdin=subprocess.PIPE),
     }
     restarts = 0
     progress = Progress(args.quiet, faults, procs)
@@ -268,8 +280,7 @@ def main(argv: list[str] | None = None) -> int:
         outcome = wait_for_zenoh(session, vehicle, procs)  # every status from the first on reaches us
         if outcome is not None:
             return outcome[0]
-        procs["gcs"] = spawn(["tools.gcs", "--instance", str(args.instance), "--drawing", args.drawing, *signing],
-                             out / "gcs.log")
+        let_go(procs["gcs"])
         if args.hostile:
             flood = Flood([ports.gcs_local, ports.api_local, mission_port, ports.gcs_remote], args.hostile,
                           duration_s=args.hostile / HOSTILE_RATE_HZ, seed=args.seed)
@@ -350,9 +361,10 @@ def main(argv: list[str] | None = None) -> int:
             "score": report["wall_model"]}, indent=2) + "\n")
     results.write_localizer_csv(out / "localizer.csv", score, wall, math.radians(args.gamma))
     if not args.no_plots:
-        render_3d(args, out)
-        run_report.write_report(out)
-        replay.write_replay(out)
+        with open(out / "render.log", "w") as render_log:
+            render = start_render_3d(args, out, render_log)  # beside the plots: its own process
+            replay.write_replay(out)
+            run_report.write_report(out, picture_ready=render.wait)
     if not args.quiet:
         print(json.dumps({k: report[k] for k in ("rmse_cm", "dots_planned", "dots_painted", "stray_marks", "sorties",
                                                   "sim_time_s", "wall_time_s", "real_time_factor")}))
@@ -366,12 +378,12 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def render_3d(args: argparse.Namespace, out: Path) -> None:
+def start_render_3d(args: argparse.Namespace, out: Path, log) -> subprocess.Popen:
     """wall_3d.png by MuJoCo off-screen (the simulator's model of the world: its own process)."""
-    with open(out / "render.log", "w") as log:
-        subprocess.run([sys.executable, "-m", "sim_bridge.render", "--scenario", args.scenario, "--gamma", str(args.gamma),
-                        "--delta-x", str(args.delta_x), "--delta-y", str(args.delta_y), "--dots", str(out / "dots.csv"),
-                        "--out", str(out / "wall_3d.png")], stdout=log, stderr=subprocess.STDOUT)
+    return subprocess.Popen([sys.executable, "-m", "sim_bridge.render", "--scenario", args.scenario,
+                             "--gamma", str(args.gamma), "--delta-x", str(args.delta_x), "--delta-y", str(args.delta_y),
+                             "--dots", str(out / "dots.csv"), "--out", str(out / "wall_3d.png")],
+                            stdout=log, stderr=subprocess.STDOUT)
 
 
 def wait_for_zenoh(session: zenoh.Session, vehicle: str, procs: dict[str, subprocess.Popen],

@@ -18,6 +18,7 @@ import io
 import json
 import math
 from dataclasses import dataclass
+from typing import Callable
 from pathlib import Path
 
 import numpy as np
@@ -274,24 +275,30 @@ def summary_rows(report: dict) -> list[tuple[str, str]]:
             ("commit", html.escape(f"{prov.get('commit', '?')[:12]}{' (dirty)' if prov.get('dirty') else ''}"))]
 
 
-def write_report(folder: Path) -> Path:
-    """Write ``report.html`` (and drawing.png, estimates.png, errors.png) into the run folder."""
+def write_report(folder: Path, picture_ready: Callable[[], object] = lambda: None) -> Path:
+    """Write ``report.html`` (and drawing.png, estimates.png, errors.png) into the run folder.
+
+    ``picture_ready``: called once the plots are made, before wall_3d.png is read (a launcher renders it
+    in another process meanwhile)."""
     run = load_run(folder)
+    figures = []
+    for filename, caption, make in FIGURES:
+        png = figure_png(make(run))
+        if filename is not None:
+            (folder / filename).write_bytes(png)
+        figures.append(f"<figure>{img_tag(png, caption)}<figcaption>{html.escape(caption)}</figcaption></figure>")
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>dotpaint run: {html.escape(run.title)}"
              f"</title><style>{PAGE_STYLE}</style></head><body><h1>dotpaint run</h1><h2>{html.escape(run.title)}</h2>",
              "<table>" + "".join(f"<tr><th>{k}</th><td>{v}</td></tr>" for k, v in summary_rows(run.report))
              + "</table>"]
+    picture_ready()
     picture = folder / "wall_3d.png"
     if picture.exists():
         parts.append(f"<figure>{img_tag(picture.read_bytes(), 'painted wall in 3D')}<figcaption>The painted wall, "
                      "rendered by MuJoCo off-screen (paper Figs. 12, 17)</figcaption></figure>")
     else:
         parts.append("<p class='bad'>No 3D picture: wall_3d.png is missing (see the run's render.log).</p>")
-    for filename, caption, make in FIGURES:
-        png = figure_png(make(run))
-        if filename is not None:
-            (folder / filename).write_bytes(png)
-        parts.append(f"<figure>{img_tag(png, caption)}<figcaption>{html.escape(caption)}</figcaption></figure>")
+    parts += figures
     parts.append(IMAGE_CHECK + "</body></html>\n")
     path = folder / "report.html"
     path.write_text("".join(parts), encoding="utf-8")
