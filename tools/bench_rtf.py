@@ -78,6 +78,12 @@ def cpu_times() -> tuple[int, int]:
     return fields[7] if len(fields) > 7 else 0, sum(fields[:8])
 
 
+def steal_fraction_since(before: tuple[int, int]) -> float:
+    """The hypervisor's share of the machine's CPU time since ``before`` (a :func:`cpu_times` reading)."""
+    steal, total = cpu_times()
+    return (steal - before[0]) / max(1, total - before[1])
+
+
 def python_speed_index_s() -> float:
     """Seconds for a fixed pure-Python loop (best of 3): how fast this machine runs Python right now."""
     best = float("inf")
@@ -96,20 +102,18 @@ def run_once(label: str, localization: str, drawing: str | None, instance: int, 
         cmd = [sys.executable, "-m", "tools.run", "--localization", localization, "--instance", str(instance),
                "--out", tmp, "--quiet"] + (["--drawing", drawing] if drawing else []) + (
                ["--ideal"] if world == "ideal" else [])
-        speed_before = python_speed_index_s()
-        steal_before, total_before = cpu_times()
+        speed_before, times_before = python_speed_index_s(), cpu_times()
         start = time.monotonic()
         proc = subprocess.Popen(cmd, cwd=code)
         sampler = TreeSampler(proc.pid).start()
         exit_code = proc.wait()
         total_wall_s = time.monotonic() - start
         usage = sampler.stop()
-        steal_after, total_after = cpu_times()
+        steal = steal_fraction_since(times_before)
         r = json.loads((Path(tmp) / "report.json").read_text())
     return BenchRun(label, localization, world, r["dots_planned"], r["sim_time_s"], r["wall_time_s"], total_wall_s,
                     r["real_time_factor"], {u.role: (u.cpu_s, u.peak_rss_mb) for u in usage.values()}, exit_code,
-                    (speed_before, python_speed_index_s()),
-                    (steal_after - steal_before) / max(1, total_after - total_before))
+                    (speed_before, python_speed_index_s()), steal)
 
 
 def step_limit() -> dict:

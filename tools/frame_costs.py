@@ -24,7 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from tools.bench_rtf import cpu_model
+from tools.bench_rtf import cpu_model, cpu_times, python_speed_index_s, steal_fraction_since
 from tools.provenance import REPO, code_provenance
 
 STATS_ENV = "DOTPAINT_FRAME_COSTS"  # the stem of the files the timed processes write (set only by this tool)
@@ -91,8 +91,10 @@ def install(process: str, stats_path: str) -> None:
     atexit.register(write)
 
 
-def render(stats: dict[str, dict], report: dict) -> str:
-    """One table per process; counts per frame of the simulator (the lockstep frame both work on)."""
+def render(stats: dict[str, dict], report: dict, speed_index_s: tuple[float, float], steal_fraction: float) -> str:
+    """One table per process; counts per frame of the simulator (the lockstep frame both work on).  The
+    machine's moment beside it (speed index before / after, the hypervisor's steal): on a shared host the
+    absolute times follow it, the shares much less."""
     frames = stats["sim_bridge"]["calls"]["frame: 5 control periods"][0]
     prov = code_provenance()
     lines = ["# Where the time goes, per 20 ms lockstep frame",
@@ -102,7 +104,10 @@ def render(stats: dict[str, dict], report: dict) -> str:
              "",
              f"`python -m tools.frame_costs --localization {report['localization']}`: {report['dots_planned']} dots, "
              f"{report['sim_time_s']:.0f} s simulated in {report['wall_time_s']:.1f} s (RTF {report['real_time_factor']:.1f}), "
-             f"{frames} frames. Each timed call costs ~0.5 µs more than it would; nested calls count inside their parents."]
+             f"{frames} frames. Each timed call costs ~0.5 µs more than it would; nested calls count inside their parents.",
+             "",
+             f"The machine's moment: speed index {speed_index_s[0]:.3f} s before the run and {speed_index_s[1]:.3f} s "
+             f"after (`tools.bench_rtf`'s fixed loop; lower is faster), steal {100 * steal_fraction:.0f} % during it."]
     for process, timed in TIMED.items():
         calls, main_loop = stats[process]["calls"], timed[0][3]
         loop_s = calls[main_loop][1]
@@ -139,8 +144,10 @@ def main(argv: list[str] | None = None) -> int:
         env = dict(os.environ, **{STATS_ENV: str(stats_path)},
                    PYTHONPATH=os.pathsep.join([str(shim), str(REPO), os.environ.get("PYTHONPATH", "")]))
         cmd = [sys.executable, "-m", "tools.run", "--localization", args.localization, "--instance", str(args.instance),
-               "--out", str(run_out), "--quiet"] + (["--drawing", args.drawing] if args.drawing else [])
+               "--out", str(run_out), "--quiet", "--no-plots"] + (["--drawing", args.drawing] if args.drawing else [])
+        speed_before_s, times_before = python_speed_index_s(), cpu_times()
         code = subprocess.run(cmd, cwd=REPO, env=env).returncode
+        steal, speed_after_s = steal_fraction_since(times_before), python_speed_index_s()
         paths = {process: Path(f"{stats_path}.{process}.json") for process in TIMED}
         missing = [process for process, path in paths.items() if not path.exists()]
         if code != 0 or missing:
@@ -148,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
                   file=sys.stderr)
             return 1
         md = render({process: json.loads(path.read_text()) for process, path in paths.items()},
-                    json.loads((run_out / "report.json").read_text()))
+                    json.loads((run_out / "report.json").read_text()), (speed_before_s, speed_after_s), steal)
     print(md)
     if args.out:
         Path(args.out).write_text(md)

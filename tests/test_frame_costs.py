@@ -1,0 +1,24 @@
+"""tools.frame_costs times the per-frame calls inside the real processes of a real run: its counts must be
+the lockstep's own (5 control periods and 5 autopilot ticks in every 20 ms frame), and its shares a part
+of their loop."""
+import re
+
+from conftest import FIXTURES
+from tools.frame_costs import TIMED, main
+
+
+def test_frame_costs_counts_the_lockstep_frame_in_both_processes(tmp_path):
+    out = tmp_path / "costs.md"
+    assert main(["--drawing", str(FIXTURES / "three_dots.csv"), "--instance", "21", "--out", str(out)]) == 0
+    text = out.read_text()
+    rows = {m[1]: (float(m[2]), float(m[5])) for m in re.finditer(
+        r"^\| ([^|]+?) \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) % \|$", text, re.M)}
+    per_frame = {label: count for label, (count, _) in rows.items()}
+    assert per_frame["frame: 5 control periods"] == 1.0
+    assert per_frame["autopilot tick (250 Hz)"] == 5.0 and per_frame["vehicle step (2 mj_step + forces, IMU, pose)"] == 5.0
+    assert per_frame["wait for the mission computer's answer"] == 1.0 and per_frame["answer the frame: mission tick"] == 1.0
+    assert "vision attitude filter (vo)" not in rows and "EKF: IMU sample (vo)" not in rows  # gt: never called
+    assert all(0 < share <= 100 for _, share in rows.values())
+    labels = {label.strip() for process in TIMED.values() for *_, label in process[1:]}
+    assert set(rows) - {"the whole loop"} <= labels
+    assert text.count("| the whole loop | 1 |") == 2
