@@ -25,8 +25,8 @@ CODE = ("dotpaint", "autopilot", "sim_bridge", "mission", "tools", "pyproject.to
 # ...except the tools that schedule, compare, tabulate or time runs (a change of the record a run writes shows
 # in the record itself: these files cannot make a finished run's numbers stale)
 NOT_RUN_CODE = tuple(f"tools/{name}.py" for name in (
-    "bench_rtf", "calibrate", "calibrate_tracker", "campaign", "campaign_report", "engine", "instances",
-    "frame_costs", "make_drawing", "proc_sampler", "provenance", "random_walls", "scorecard"))
+    "bench_rtf", "calibrate", "calibrate_tracker", "campaign", "campaign_report", "compare_tables", "engine",
+    "instances", "frame_costs", "make_drawing", "proc_sampler", "provenance", "random_walls", "scorecard"))
 RUN_CODE_PATHSPEC = CODE + tuple(f":(exclude){path}" for path in NOT_RUN_CODE)
 PACKAGES = ("dotpaint", "numpy", "numba", "llvmlite", "mujoco", "pymavlink", "fastcrc", "filterpy", "eclipse-zenoh")
 
