@@ -15,8 +15,13 @@ import sys
 from pathlib import Path
 
 
+def results_file(path: Path) -> Path:
+    """A campaign's results.json: ``path`` itself, or the one in the folder ``path``."""
+    return path / "results.json" if path.is_dir() else path
+
+
 def load(path: Path) -> list[dict]:
-    return json.loads((path / "results.json" if path.is_dir() else path).read_text())
+    return json.loads(results_file(path).read_text())
 
 
 def cells(results: list[dict]) -> dict[tuple[str, str], dict[int, float]]:
@@ -41,10 +46,9 @@ def compare(new: list[dict], old: list[dict]) -> list[dict]:
         if not seeds:
             continue
         old_values, new_values = [old_by_seed[s] for s in seeds], [new_cells[key][s] for s in seeds]
-        change = statistics.mean(new_values) - statistics.mean(old_values)
+        change, old_spread = statistics.mean(new_values) - statistics.mean(old_values), spread(list(old_by_seed.values()))
         rows.append({"row": key[0], "case": key[1], "seeds": seeds, "old": old_values, "new": new_values,
-                     "change_cm": change, "moved": abs(change) > spread(list(old_by_seed.values())),
-                     "old_spread_cm": spread(list(old_by_seed.values()))})
+                     "change_cm": change, "moved": abs(change) > old_spread, "old_spread_cm": old_spread})
     return rows
 
 
@@ -79,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
                    "(default: OLD, when it is a folder)")
     args = p.parse_args(argv)
     for path in (args.new, args.old):
-        if not (path / "results.json" if path.is_dir() else path).is_file():
+        if not results_file(path).is_file():
             print(f"tools.compare_tables: error: {path}: no results.json there", file=sys.stderr)
             return 2
     print(render(compare(load(args.new), load(args.old))), end="")
