@@ -15,9 +15,11 @@ R_rho): position p, velocity v, accelerometer bias b (body FRD), map scale s.
 from __future__ import annotations
 
 import collections
+import itertools
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
@@ -25,7 +27,6 @@ from dotpaint.frames import GRAVITY_NED_MPS2
 
 HISTORY_S = 0.6
 IMU_PER_STEP = 2  # predict on pairs of IMU samples (averaged): half the cost, 8 ms steps at 250 Hz
-EYE3 = np.eye(3)
 
 
 @dataclass(frozen=True)
@@ -45,7 +46,8 @@ class VioLocalizer:
         self.time_s: float | None = None
         self._history: collections.deque = collections.deque()
         self._pending: list[np.ndarray] = []
-        self._dt_terms: tuple[int, np.ndarray, np.ndarray, np.ndarray] | None = None
+        p = self.params  # the acceleration's variance per step (averaged samples), the walks' per second
+        self._noise = np.array([p.accel_noise_mps2 ** 2 / IMU_PER_STEP, p.bias_walk_mps2 ** 2, p.scale_walk ** 2])
         self._restart(keep_bias=False)
 
     # -- state ------------------------------------------------------------------
@@ -81,13 +83,14 @@ class VioLocalizer:
         self._pending.append(np.asarray(accel_frd, float))
         if len(self._pending) < IMU_PER_STEP:
             return
-        dt = time_s - self.time_s
+        # IMU times are whole microseconds: dt is taken as such
+        dt = round((time_s - self.time_s) * 1e6) * 1e-6
         self.time_s = time_s
         accel = sum(self._pending[1:], self._pending[0]) / len(self._pending)  # the mean, cheaply
         self._pending = []
-        step = self._model(dt, accel, np.asarray(r_ned_from_frd, float))
-        self._predict(*step)
-        self._history.append((time_s, self.ekf.x.copy(), self.ekf.P.copy(), step))
+        r = np.asarray(r_ned_from_frd, float)
+        self.ekf.x, self.ekf.P = _propagate(self.ekf.x, self.ekf.P, dt, accel, r, self._noise)
+        self._history.append((time_s, self.ekf.x, self.ekf.P, dt, accel, r))
         while self._history and self._history[0][0] < time_s - HISTORY_S:
             self._history.popleft()
 
@@ -98,59 +101,76 @@ class VioLocalizer:
             self._restart(keep_bias=not first)
             self.ekf.x[0:3] = position_ned
             return
-        replay = [h for h in self._history if h[0] > image_time_s]
         older = [h for h in self._history if h[0] <= image_time_s]
+        replay = list(itertools.islice(self._history, len(older), None))
         if older:  # rewind to the image's instant
             self.ekf.x, self.ekf.P = older[-1][1].copy(), older[-1][2].copy()
         self.ekf.R = np.eye(3) * sigma_m ** 2
         self.ekf.update(np.asarray(position_ned, float), HJacobian=_h_jacobian, Hx=_hx)
-        kept = list(older)
-        for t, _, _, step in replay:  # and predict forward again
-            self._predict(*step)
-            kept.append((t, self.ekf.x.copy(), self.ekf.P.copy(), step))
-        self._history = collections.deque(kept)
+        if replay:  # and predict forward again, in one compiled call
+            xs, ps = _propagate_all(self.ekf.x, self.ekf.P, np.array([h[3] for h in replay]),
+                                    np.array([h[4] for h in replay]), np.array([h[5] for h in replay]), self._noise)
+            older += [(h[0], xs[k], ps[k], *h[3:]) for k, h in enumerate(replay)]
+            self.ekf.x, self.ekf.P = xs[-1].copy(), ps[-1].copy()
+        self._history = collections.deque(older)
 
-    # -- model ------------------------------------------------------------------
-    def _model(self, dt: float, accel_frd: np.ndarray, r: np.ndarray):
-        """F, B, u and Q of one step; the parts that depend only on dt are built once per dt
-        (IMU times are whole microseconds: dt is taken as such, and it is the same 8 ms nearly always)."""
-        dt_us = round(dt * 1e6)
-        if self._dt_terms is None or self._dt_terms[0] != dt_us:
-            self._dt_terms = (dt_us, *self._terms_of_dt(dt_us * 1e-6))
-        _, f_dt, b_dt, q = self._dt_terms
-        dt = dt_us * 1e-6
-        half_dt2 = 0.5 * dt * dt
-        f = f_dt.copy()
-        f[0:3, 6:9] = -half_dt2 * r
-        f[3:6, 6:9] = -dt * r
-        b = b_dt.copy()
-        b[0:3, 0:3] = half_dt2 * r
-        b[3:6, 0:3] = dt * r
-        u = np.empty(4)
-        u[0:3], u[3] = accel_frd, 1.0
-        return f, b, u, q
 
-    def _terms_of_dt(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        p = self.params
-        half_dt2 = 0.5 * dt * dt
-        f = np.eye(10)
-        f[0:3, 3:6] = EYE3 * dt
-        b = np.zeros((10, 4))
-        b[0:3, 3] = half_dt2 * GRAVITY_NED_MPS2
-        b[3:6, 3] = dt * GRAVITY_NED_MPS2
-        q = np.zeros((10, 10))
-        qa = p.accel_noise_mps2 ** 2 / IMU_PER_STEP  # averaged samples
-        idx = np.arange(3)
-        q[idx, idx] = qa * dt ** 4 / 4
-        q[idx, idx + 3] = q[idx + 3, idx] = qa * dt ** 3 / 2
-        q[idx + 3, idx + 3] = qa * dt * dt
-        q[idx + 6, idx + 6] = p.bias_walk_mps2 ** 2 * dt
-        q[9, 9] = p.scale_walk ** 2 * dt
-        return f, b, q
+# typed: compiled (or loaded from the cache) at import, not at the first tracker pose (README, "Speed")
+@numba.njit("Tuple((float64[:], float64[:, :]))(float64[:], float64[:, :], float64, float64[:], float64[:, :], "
+            "float64[:])", cache=True)
+def _propagate(x, p, dt, accel, r, noise):
+    """One prediction step (new arrays): p += v dt + a dt^2/2, v += a dt with a = R (f - b) + g, the bias
+    and the scale kept; P = F P F^T + Q, Q of white acceleration noise and random-walk bias and scale
+    (``noise``: the acceleration's variance per step, the walks' per second).  filterpy's predict with
+    this F, B u and Q, compiled: the replay after each tracker pose re-predicts ~12 steps."""
+    half_dt2 = 0.5 * dt * dt
+    f = np.eye(10)
+    for i in range(3):
+        f[i, 3 + i] = dt
+        for j in range(3):
+            f[i, 6 + j] = -half_dt2 * r[i, j]
+            f[3 + i, 6 + j] = -dt * r[i, j]
+    x_new = x.copy()
+    for i in range(3):
+        a = GRAVITY_NED_MPS2[i]
+        for j in range(3):
+            a += r[i, j] * (accel[j] - x[6 + j])
+        x_new[i] = x[i] + dt * x[3 + i] + half_dt2 * a
+        x_new[3 + i] = x[3 + i] + dt * a
+    fp = np.zeros((10, 10))
+    for i in range(10):
+        for k in range(10):
+            if f[i, k] != 0.0:
+                for j in range(10):
+                    fp[i, j] += f[i, k] * p[k, j]
+    p_new = np.empty((10, 10))
+    for i in range(10):
+        for j in range(10):
+            acc = 0.0
+            for k in range(10):
+                acc += fp[i, k] * f[j, k]
+            p_new[i, j] = acc
+    qa, bias_walk2, scale_walk2 = noise[0], noise[1], noise[2]
+    for i in range(3):
+        p_new[i, i] += qa * dt ** 4 / 4
+        p_new[i, 3 + i] += qa * dt ** 3 / 2
+        p_new[3 + i, i] += qa * dt ** 3 / 2
+        p_new[3 + i, 3 + i] += qa * dt * dt
+        p_new[6 + i, 6 + i] += bias_walk2 * dt
+    p_new[9, 9] += scale_walk2 * dt
+    return x_new, p_new
 
-    def _predict(self, f, b, u, q) -> None:
-        self.ekf.F, self.ekf.B, self.ekf.Q = f, b, q
-        self.ekf.predict(u=u)
+
+@numba.njit("Tuple((float64[:, :], float64[:, :, :]))(float64[:], float64[:, :], float64[:], float64[:, :], "
+            "float64[:, :, :], float64[:])", cache=True)
+def _propagate_all(x, p, dts, accels, rs, noise):
+    """:func:`_propagate` over the steps since a tracker image: the state and covariance after each."""
+    n = dts.shape[0]
+    xs, ps = np.empty((n, 10)), np.empty((n, 10, 10))
+    for k in range(n):
+        x, p = _propagate(x, p, dts[k], accels[k], rs[k], noise)
+        xs[k], ps[k] = x, p
+    return xs, ps
 
 
 def _hx(x: np.ndarray) -> np.ndarray:

@@ -13,12 +13,13 @@ FIXTURES = Path(__file__).parent / "fixtures"
 
 
 def pytest_configure(config):
-    """Before any test (in pytest-xdist's controller, or alone): the simulator's numba kernels compiled into
-    their cache, once.  On a fresh checkout the first import compiles them (~10 s of CPU); in every simulator
-    the first tests start at once on 2 cores, that delayed the vehicle's first heartbeat past its clients'
-    patience (seen on a clean clone: the mission computer took the link for lost)."""
+    """Before any test (in pytest-xdist's controller, or alone): the numba kernels (the simulator's, and the
+    vo mission computer's EKF step) compiled into their cache, once.  On a fresh checkout the first import
+    compiles them (~10 s of CPU); in every simulator the first tests start at once on 2 cores, that delayed
+    the vehicle's first heartbeat past its clients' patience (seen on a clean clone: the mission computer
+    took the link for lost)."""
     if not hasattr(config, "workerinput"):
-        subprocess.run([sys.executable, "-c", "import sim_bridge.main"], check=True)
+        subprocess.run([sys.executable, "-c", "import sim_bridge.main, mission.localizer"], check=True)
 
 
 def pytest_xdist_auto_num_workers(config) -> int:
