@@ -15,7 +15,6 @@ R_rho): position p, velocity v, accelerometer bias b (body FRD), map scale s.
 from __future__ import annotations
 
 import collections
-import itertools
 import math
 from dataclasses import dataclass
 
@@ -101,18 +100,19 @@ class VioLocalizer:
             self._restart(keep_bias=not first)
             self.ekf.x[0:3] = position_ned
             return
-        older = [h for h in self._history if h[0] <= image_time_s]
-        replay = list(itertools.islice(self._history, len(older), None))
-        if older:  # rewind to the image's instant
-            self.ekf.x, self.ekf.P = older[-1][1].copy(), older[-1][2].copy()
+        replay = []  # the steps after the image's instant: the newest few of the history
+        while self._history and self._history[-1][0] > image_time_s:
+            replay.append(self._history.pop())
+        replay.reverse()
+        if self._history:  # rewind to the image's instant
+            self.ekf.x, self.ekf.P = self._history[-1][1].copy(), self._history[-1][2].copy()
         self.ekf.R = np.eye(3) * sigma_m ** 2
         self.ekf.update(np.asarray(position_ned, float), HJacobian=_h_jacobian, Hx=_hx)
         if replay:  # and predict forward again, in one compiled call
             xs, ps = _propagate_all(self.ekf.x, self.ekf.P, np.array([h[3] for h in replay]),
                                     np.array([h[4] for h in replay]), np.array([h[5] for h in replay]), self._noise)
-            older += [(h[0], xs[k], ps[k], *h[3:]) for k, h in enumerate(replay)]
+            self._history.extend((h[0], xs[k], ps[k], *h[3:]) for k, h in enumerate(replay))
             self.ekf.x, self.ekf.P = xs[-1].copy(), ps[-1].copy()
-        self._history = collections.deque(older)
 
 
 # typed: compiled (or loaded from the cache) at import, not at the first tracker pose (README, "Speed")
