@@ -34,5 +34,6 @@ def freeze_startup_heap() -> None:
     """Put every object made so far (modules, compiled kernels, the MuJoCo model) out of the collector's
     sight, once a process is set up and before its loop: full collections then skip them, and so does the
     interpreter's exit.  Measured here on a simulator (136,000 objects): it took 0.9 s to exit after SIGTERM,
-    0.09 s frozen; a generation-2 collection cost 0.11 s.  Nothing made later is affected."""
+    0.09 s frozen.  What it buys is the exit: the collector's time during a flight did not measurably change
+    (its full collections happen during start-up, before the freeze).  Nothing made later is affected."""
     gc.freeze()

@@ -133,7 +133,7 @@ class Progress:
             self.done.set()
 
 
-def spawn(args_list: list[str], log: Path, stdin=None) -> subprocess.Popen:
+def spawn(args_list: list[str], log: Path, stdin: int | None = None) -> subprocess.Popen:
     """A child that stops when this process dies, however it dies (:func:`dotpaint.lifecycle.stop_on_signals`)."""
     return subprocess.Popen([sys.executable, "-m", *args_list], stdin=stdin, stdout=open(log, "w"),
                             stderr=subprocess.STDOUT, env={**os.environ, LAUNCHER_PID_ENV: str(os.getpid())})
@@ -363,8 +363,11 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_plots:
         with open(out / "render.log", "w") as render_log:
             render = start_render_3d(args, out, render_log)  # beside the plots: its own process
-            replay.write_replay(out)
-            run_report.write_report(out, picture_ready=render.wait)
+            try:
+                replay.write_replay(out)
+                run_report.write_report(out, picture_ready=render.wait)
+            finally:  # never outlive the log it writes to, even when the report fails
+                render.wait()
     if not args.quiet:
         print(json.dumps({k: report[k] for k in ("rmse_cm", "dots_planned", "dots_painted", "stray_marks", "sorties",
                                                   "sim_time_s", "wall_time_s", "real_time_factor")}))
