@@ -4,7 +4,7 @@ of their loop."""
 import re
 
 from conftest import FIXTURES
-from tools.frame_costs import TIMED, main
+from tools.frame_costs import COLLECTOR, TIMED, main
 
 
 def test_frame_costs_counts_the_lockstep_frame_in_both_processes(tmp_path):
@@ -19,6 +19,6 @@ def test_frame_costs_counts_the_lockstep_frame_in_both_processes(tmp_path):
     assert per_frame["wait for the mission computer's answer"] == 1.0 and per_frame["answer the frame: mission tick"] == 1.0
     assert "vision attitude filter (vo)" not in rows and "EKF: IMU sample (vo)" not in rows  # gt: never called
     assert all(0 < share <= 100 for _, share in rows.values())
-    labels = {label.strip() for process in TIMED.values() for *_, label in process[1:]}
+    labels = {label.strip() for process in TIMED.values() for *_, label in process[1:]} | {COLLECTOR}
     assert set(rows) - {"the whole loop"} <= labels
     assert text.count("| the whole loop | 1 |") == 2

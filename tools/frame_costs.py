@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import atexit
 import collections
+import gc
 import json
 import os
 import subprocess
@@ -28,6 +29,8 @@ from tools.bench_rtf import cpu_model, cpu_times, python_speed_index_s, steal_fr
 from tools.provenance import REPO, code_provenance
 
 STATS_ENV = "DOTPAINT_FRAME_COSTS"  # the stem of the files the timed processes write (set only by this tool)
+# the cyclic collector's passes, timed by gc.callbacks: inside whichever timed calls they interrupt
+COLLECTOR = "the collector (gc), inside the calls it interrupts"
 # per process (its ``-m`` module): (module, class or None for a module function, attribute, label), outermost
 # first; each process's first entry is its main loop
 TIMED = {
@@ -56,6 +59,9 @@ TIMED = {
         ("mission.main", "MissionComputer", "handle", "handle one message"),
         ("mission.onboard_localization", "OnboardLocalization", "imu", "  EKF: IMU sample (vo)"),
         ("mission.onboard_localization", "OnboardLocalization", "tracker", "  EKF: tracker pose and replay (vo)"),
+        ("mission.localizer", "VioLocalizer", "vision", "    localiser: rewind, update, replay (vo)"),
+        ("filterpy.kalman", "ExtendedKalmanFilter", "update", "      filterpy's update (vo)"),
+        ("mission.localizer", None, "_propagate_all", "      the compiled replay (vo)"),
         ("mission.painter", "PaintMission", "imu", "  contact detection"),
         ("mission.main", "MissionComputer", "tick", "answer the frame: mission tick"),
         ("mission.painter", "PaintMission", "tick", "  painter"),
@@ -80,6 +86,16 @@ def install(process: str, stats_path: str) -> None:
                 entry[1] += time.perf_counter() - start
         return wrapper
 
+    collection_start_s = [0.0]
+
+    def collector(phase, _info):
+        if phase == "start":
+            collection_start_s[0] = time.perf_counter()
+        else:
+            entry = totals[COLLECTOR]
+            entry[0] += 1
+            entry[1] += time.perf_counter() - collection_start_s[0]
+    gc.callbacks.append(collector)
     for module_name, class_name, attribute, label in TIMED[process]:
         module = importlib.import_module(module_name)
         owner = getattr(module, class_name) if class_name else module
@@ -115,7 +131,7 @@ def render(stats: dict[str, dict], report: dict, speed_index_s: tuple[float, flo
                   "(start-up included).", "",
                   "| call | calls per frame | µs per call | µs per frame | share of the loop |",
                   "|---|---|---|---|---|"]
-        for _, _, _, label in timed[1:]:
+        for label in [entry[3] for entry in timed[1:]] + [COLLECTOR]:
             count, total_s = calls.get(label, (0, 0.0))
             if count:
                 lines.append(f"| {label.strip()} | {count / frames:.2f} | {total_s / count * 1e6:.1f} | "
