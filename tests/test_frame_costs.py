@@ -11,9 +11,11 @@ def test_frame_costs_counts_the_lockstep_frame_in_both_processes(tmp_path):
     out = tmp_path / "costs.md"
     assert main(["--drawing", str(FIXTURES / "three_dots.csv"), "--instance", "21", "--out", str(out)]) == 0
     text = out.read_text()
-    rows = {m[1]: (float(m[2]), float(m[5])) for m in re.finditer(
-        r"^\| ([^|]+?) \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) % \|$", text, re.M)}
+    matches = list(re.finditer(
+        r"^\| ([^|]+?) \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) % \| ([\d.]+) \|$", text, re.M))
+    rows = {m[1]: (float(m[2]), float(m[5])) for m in matches}
     per_frame = {label: count for label, (count, _) in rows.items()}
+    assert all(float(m[6]) <= float(m[3]) + 0.2 for m in matches)  # a thread's CPU within its wall time
     assert per_frame["frame: 5 control periods"] == 1.0
     assert per_frame["autopilot tick (250 Hz)"] == 5.0 and per_frame["vehicle step (2 mj_step + forces, IMU, pose)"] == 5.0
     assert per_frame["wait for the mission computer's answer"] == 1.0 and per_frame["answer the frame: mission tick"] == 1.0

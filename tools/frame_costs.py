@@ -6,7 +6,8 @@ Samplers (py-spy) misplace time spent in system calls on this kind of host: py-s
 simulator's samples in ``sendto`` where a timer around it measured 8 %.  This tool wraps the
 per-frame calls of the simulator and of the mission computer in ``time.perf_counter`` timers instead,
 inside the real processes of a real run (MAVLink over loopback UDP, zenoh, lockstep), and prints each
-call's count per frame, its mean and its share of its process's main loop.  The timers go in through a
+call's count per frame, its mean and its share of its process's main loop, and the CPU its thread spent in it
+(``time.thread_time``: where that is far below the wall time, the thread was waiting or not running).  The timers go in through a
 ``sitecustomize`` on ``PYTHONPATH`` that acts only in those two processes, so the code measured is the
 code a run executes, unchanged.  Each timed call costs about half a microsecond more; nested
 timers count inside their parents.
@@ -73,28 +74,30 @@ TIMED = {
 def install(process: str, stats_path: str) -> None:
     """In the ``process`` (its ``-m`` module): wrap its TIMED calls, write the totals at exit."""
     import importlib
-    totals: dict[str, list] = collections.defaultdict(lambda: [0, 0.0])
+    totals: dict[str, list] = collections.defaultdict(lambda: [0, 0.0, 0.0])  # calls, wall s, this thread's CPU s
+
+    def add(label: str, start_s: float, start_cpu_s: float) -> None:
+        entry = totals[label]
+        entry[0] += 1
+        entry[1] += time.perf_counter() - start_s
+        entry[2] += time.thread_time() - start_cpu_s
 
     def timed(function, label):
         def wrapper(*args, **kwargs):
-            start = time.perf_counter()
+            start_s, start_cpu_s = time.perf_counter(), time.thread_time()
             try:
                 return function(*args, **kwargs)
             finally:
-                entry = totals[label]
-                entry[0] += 1
-                entry[1] += time.perf_counter() - start
+                add(label, start_s, start_cpu_s)
         return wrapper
 
-    collection_start_s = [0.0]
+    collection_start = [0.0, 0.0]
 
     def collector(phase, _info):
         if phase == "start":
-            collection_start_s[0] = time.perf_counter()
+            collection_start[:] = time.perf_counter(), time.thread_time()
         else:
-            entry = totals[COLLECTOR]
-            entry[0] += 1
-            entry[1] += time.perf_counter() - collection_start_s[0]
+            add(COLLECTOR, *collection_start)
     gc.callbacks.append(collector)
     for module_name, class_name, attribute, label in TIMED[process]:
         module = importlib.import_module(module_name)
@@ -126,17 +129,18 @@ def render(stats: dict[str, dict], report: dict, speed_index_s: tuple[float, flo
              f"after (`tools.bench_rtf`'s fixed loop; lower is faster), steal {100 * steal_fraction:.0f} % during it."]
     for process, timed in TIMED.items():
         calls, main_loop = stats[process]["calls"], timed[0][3]
-        loop_s = calls[main_loop][1]
+        _, loop_s, loop_cpu_s = calls[main_loop]
         lines += ["", f"**{main_loop}**: {loop_s:.2f} s wall, {stats[process]['cpu_s']:.2f} s CPU in the process "
                   "(start-up included).", "",
-                  "| call | calls per frame | µs per call | µs per frame | share of the loop |",
-                  "|---|---|---|---|---|"]
+                  "| call | calls per frame | µs per call | µs per frame | share of the loop | CPU µs per call |",
+                  "|---|---|---|---|---|---|"]
         for label in [entry[3] for entry in timed[1:]] + [COLLECTOR]:
-            count, total_s = calls.get(label, (0, 0.0))
+            count, total_s, cpu_s = calls.get(label, (0, 0.0, 0.0))
             if count:
                 lines.append(f"| {label.strip()} | {count / frames:.2f} | {total_s / count * 1e6:.1f} | "
-                             f"{total_s / frames * 1e6:.1f} | {100 * total_s / loop_s:.1f} % |")
-        lines.append(f"| the whole loop | 1 | {loop_s / frames * 1e6:.1f} | {loop_s / frames * 1e6:.1f} | 100 % |")
+                             f"{total_s / frames * 1e6:.1f} | {100 * total_s / loop_s:.1f} % | {cpu_s / count * 1e6:.1f} |")
+        lines.append(f"| the whole loop | 1 | {loop_s / frames * 1e6:.1f} | {loop_s / frames * 1e6:.1f} | 100 % | "
+                     f"{loop_cpu_s / frames * 1e6:.1f} |")
     return "\n".join(lines) + "\n"
 
 
