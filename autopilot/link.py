@@ -45,6 +45,11 @@ class TlogWriter:
     def write(self, packed: bytes) -> None:
         self.file.write(struct.pack(">Q", self.time_us()) + packed)
 
+    def write_all(self, packed: list[bytes]) -> None:
+        """Messages sent together (one datagram, one moment): one stamp, one write."""
+        stamp = struct.pack(">Q", self.time_us())
+        self.file.write(stamp + stamp.join(packed))
+
     def close(self) -> None:
         self.file.close()
 
@@ -98,8 +103,8 @@ class UdpLink:
         """
         self._outbox.append((msg, mav or self.mav))
 
-    def _pack(self, msg: mavlink.MAVLink_message, mav: mavlink.MAVLink | None = None) -> bytes:
-        packed = pack_message(mav or self.mav, msg)
+    def _pack(self, msg: mavlink.MAVLink_message) -> bytes:
+        packed = pack_message(self.mav, msg)
         if self.tlog is not None:
             self.tlog.write(packed)
         return packed
@@ -118,7 +123,10 @@ class UdpLink:
     def resend_last(self) -> None:
         """Send the last flushed messages (again), freshly packed: a signed peer refuses replays."""
         if self.last_datagram:
-            self.send_bytes(b"".join(self._pack(msg, mav) for msg, mav in self.last_datagram))
+            packed = [pack_message(mav, msg) for msg, mav in self.last_datagram]
+            if self.tlog is not None:
+                self.tlog.write_all(packed)
+            self.send_bytes(b"".join(packed))
 
     def send_bytes(self, data: bytes) -> None:
         try:

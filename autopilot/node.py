@@ -112,8 +112,8 @@ class AutopilotNode:
             return
         others = [s for s in self.links if s is not source]
         known = [s for s in others if any(sys == target_sys and (target_comp == 0 or comp == target_comp)
-                                          for sys, comp in s.link.seen)]
-        for state in (known if target_sys and known else others):
+                                          for sys, comp in s.link.seen)] if target_sys else []
+        for state in known or others:
             state.link.forward(msg.get_msgbuf())
 
     # -- message handling ----------------------------------------------------

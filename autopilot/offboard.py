@@ -27,9 +27,9 @@ class OffboardTarget:
 def parse_target(now_s: float, frame: int, type_mask: int, pos, vel, yaw: float, yaw_rate: float,
            here_ned_m: np.ndarray, here_yaw_rad: float) -> OffboardTarget | None:
     """The target of one setpoint message, in LOCAL_NED; None for a frame PX4 refuses."""
-    pos, vel = np.array(pos, float), np.array(vel, float)
-    pos = np.where(np.isfinite(pos), pos, here_ned_m)  # NaN: this axis where the vehicle is
-    vel = np.where(np.isfinite(vel), vel, 0.0)
+    # per axis in Python, then one array each: numpy's where/isfinite on three numbers cost more (one per frame)
+    pos = np.array([float(p) if math.isfinite(p) else h for p, h in zip(pos, here_ned_m.tolist())])  # NaN: held
+    vel = np.array([float(v) if math.isfinite(v) else 0.0 for v in vel])
     yaw = yaw if math.isfinite(yaw) else here_yaw_rad
     yaw_rate = yaw_rate if math.isfinite(yaw_rate) else 0.0
     if frame == MAV_FRAME_BODY_NED:  # body-yaw-aligned, origin at the vehicle

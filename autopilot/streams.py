@@ -99,10 +99,13 @@ def queue_due(links: list[LinkState], now_us: int,
     for state in links:
         if now_us < state.next_due_us:
             continue
+        next_due_us = now_us + 1_000_000 if not state.streams else 1 << 62
         for name, stream in state.streams.items():
             if now_us >= stream.next_due_us:
                 stream.next_due_us = max(stream.next_due_us + stream.interval_us, now_us)
                 msg = build(name, state.link.mav)
                 if msg is not None:
                     state.link.queue(msg)
-        state.next_due_us = min((s.next_due_us for s in state.streams.values()), default=now_us + 1_000_000)
+            if stream.next_due_us < next_due_us:  # the earliest, in the same pass (a tick at 250 Hz scans them all)
+                next_due_us = stream.next_due_us
+        state.next_due_us = next_due_us

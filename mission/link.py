@@ -9,8 +9,10 @@ draw our setpoints away.  With a signing key every message must be signed.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import time
+from collections.abc import Iterator
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -34,6 +36,7 @@ class VehicleLink:
         self.peer: tuple[str, int] | None = None
         self.last_heard_s = -1.0  # wall clock of the peer's last accepted message
         self.ignored = 0  # messages from other addresses
+        self._datagram: list[bytes] | None = None  # packed messages held by :meth:`datagram`
 
     def receive(self) -> list[mavlink.MAVLink_message]:
         """Every accepted message waiting on the socket (non-blocking)."""
@@ -65,8 +68,28 @@ class VehicleLink:
     def send(self, msg: mavlink.MAVLink_message) -> None:
         if self.peer is None:
             return  # nobody heard yet: nowhere to answer
+        packed = pack_message(self.mav, msg)
+        if self._datagram is not None:
+            self._datagram.append(packed)
+        else:
+            self._send_bytes(packed)
+
+    @contextlib.contextmanager
+    def datagram(self) -> Iterator[None]:
+        """Everything sent inside goes out as one datagram, in order, at the end: a lockstep frame's answer
+        (odometry, setpoint, ...) wakes the simulator once.  A sendto that wakes a process blocked in select
+        cost 24 us of the sender's CPU on this host (tools.frame_costs), five times the packing of a message."""
+        self._datagram = []
         try:
-            self.sock.sendto(pack_message(self.mav, msg), self.peer)
+            yield
+        finally:
+            packed, self._datagram = self._datagram, None
+            if packed:
+                self._send_bytes(b"".join(packed))
+
+    def _send_bytes(self, data: bytes) -> None:
+        try:
+            self.sock.sendto(data, self.peer)
         except (ConnectionRefusedError, BlockingIOError):
             pass  # UDP semantics
 

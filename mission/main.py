@@ -183,6 +183,11 @@ class MissionComputer:
 
     # -- outputs --------------------------------------------------------------
     def tick(self, now_s: float) -> None:
+        with self.link.datagram():
+            self._answer(now_s)
+
+    def _answer(self, now_s: float) -> None:
+        """Everything one tick sends, the setpoint last."""
         setpoint = self.mission.tick(now_s)
         for seq in self.mission.reached:
             self.link.send(self.link.mav.mission_item_reached_encode(seq))

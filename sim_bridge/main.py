@@ -175,9 +175,12 @@ class SimRunner:
                 self._send_heartbeat(heartbeat_links)
                 last_send = now
             ready, _, _ = select.select(sockets, [], [], max(0.0, resend_s - (now - last_send)))
-            if ready:
-                self._dispatch_link("gcs")
-                self._api_queue.extend(self.api.receive())
+            for state in self.node.links:  # only the sockets with something to read: an empty read is a system call
+                if state.link.sock in ready:
+                    if state is self.api_state:
+                        self._api_queue.extend(self.api.receive())
+                    else:
+                        self._dispatch_link(state.link.name)
 
     def _send_heartbeat(self, links: list[LinkState] | None = None) -> None:
         """A HEARTBEAT of the vehicle's state now, on ``links`` (default: every link)."""

@@ -105,7 +105,8 @@ class SimVehicle:
         return self.battery.sample()
 
     def write_motors(self, thrust_fraction) -> None:
-        self._motors = [min(max(float(m), 0.0), 1.0) for m in thrust_fraction]
+        # floats first (one call): max/min on numpy scalars cost three times as much, at 250 Hz
+        self._motors = [min(max(m, 0.0), 1.0) for m in np.asarray(thrust_fraction, dtype=float).tolist()]
 
     # -- stepping ----------------------------------------------------------
     def step(self, dt_s: float) -> PaintEvents:

@@ -46,7 +46,7 @@ TIMED = {
         ("sim_bridge.tracker_link", "TrackerLink", "step", "  tracker model (vo)"),
         ("sim_bridge.vehicle", "SimVehicle", "step", "  vehicle step (2 mj_step + forces, IMU, pose)"),
         ("sim_bridge.main", "SimRunner", "_mark_frame", "mark frame: pack, sign, send"),
-        ("autopilot.link", "UdpLink", "_pack", "  pack + sign one message (+ tlog)"),
+        ("autopilot.link", None, "pack_message", "  pack + sign one message"),
         ("autopilot.link", "UdpLink", "send_bytes", "  sendto"),
         ("sim_bridge.main", "SimRunner", "wait_for_mission", "wait for the mission computer's answer"),
         ("select", None, "select", "  select (blocked: the answer not there yet)"),
