@@ -113,12 +113,15 @@ _MESSAGE_TYPES, _Header = mavlink.mavlink_map, mavlink.MAVLink_header
 _MCRF4XX = getattr(mavlink, "mcrf4xx", None)  # the CRC function pymavlink's x25crc calls (fastcrc), when it has one
 
 
-def _frame_crc(header_and_payload: memoryview | bytes, crc_extra: int) -> int:
-    """MAVLink's X.25 CRC of a frame's bytes after the magic byte, then its message's CRC_EXTRA (pymavlink's
-    x25crc, without its object per call: this runs for every message packed or decoded)."""
+def _frame_crc(header_and_payload: memoryview | bytes, crc_extra: bytes) -> int:
+    """MAVLink's X.25 CRC of a frame's bytes after the magic byte, then its message's CRC_EXTRA (one byte;
+    pymavlink's x25crc, without its object per call: this runs for every message packed or decoded)."""
     if _MCRF4XX is None:
-        return mavlink.x25crc(bytes(header_and_payload) + bytes((crc_extra,))).crc
-    return _MCRF4XX(bytes((crc_extra,)), _MCRF4XX(bytes(header_and_payload), 0xFFFF))
+        return mavlink.x25crc(bytes(header_and_payload) + crc_extra).crc
+    return _MCRF4XX(crc_extra, _MCRF4XX(header_and_payload, 0xFFFF))  # it reads any buffer
+
+
+_CRC_EXTRA_BYTES = tuple(bytes((b,)) for b in range(256))
 
 
 @functools.cache
@@ -160,15 +163,26 @@ def _check_frame_signature(mav: mavlink.MAVLink, msgbuf: bytearray, msg_id: int,
     return False, False
 
 
+@functools.cache
+def _decode_plan(msg_id: int) -> tuple | None:
+    """What decoding a message id needs, looked up once (None: an id this dialect does not know)."""
+    msgtype = _MESSAGE_TYPES.get(msg_id)
+    if msgtype is None:
+        return None
+    unpacker = msgtype.unpacker
+    return msgtype, _CRC_EXTRA_BYTES[msgtype.crc_extra], unpacker.unpack, unpacker.size, _arguments(msgtype)
+
+
 def _decode_frame(mav: mavlink.MAVLink, data: bytes, start: int, payload_len: int, signature_len: int):
     """One well-formed MAVLink 2 frame as pymavlink's decode makes it; None: not for this path."""
     end_payload = start + HEADER_LEN + payload_len
     msg_id = data[start + 7] | data[start + 8] << 8 | data[start + 9] << 16
-    msgtype = _MESSAGE_TYPES.get(msg_id)
-    if msgtype is None:
+    plan = _decode_plan(msg_id)
+    if plan is None:
         return None
+    msgtype, crc_extra, unpack, size, arguments = plan
     crc = data[end_payload] | data[end_payload + 1] << 8
-    if _frame_crc(data[start + 1:end_payload], msgtype.crc_extra) != crc:
+    if _frame_crc(data[start + 1:end_payload], crc_extra) != crc:
         return None
     msgbuf = bytearray(data[start:end_payload + 2 + signature_len])
     src = (data[start + 5], data[start + 6])
@@ -177,11 +191,10 @@ def _decode_frame(mav: mavlink.MAVLink, data: bytes, start: int, payload_len: in
         accepted, signed_ok = _check_frame_signature(mav, msgbuf, msg_id, signature_len > 0, src)
         if not accepted:
             return _REJECTED
-    unpacker = msgtype.unpacker
     payload = data[start + HEADER_LEN:end_payload]
-    if len(payload) < unpacker.size:
-        payload = payload + bytes(unpacker.size - len(payload))  # MAVLink 2 trims trailing zeros
-    msg = msgtype(*_arguments(msgtype)(unpacker.unpack(payload[:unpacker.size])))
+    if payload_len < size:
+        payload = payload + bytes(size - payload_len)  # MAVLink 2 trims trailing zeros
+    msg = msgtype(*arguments(unpack(payload[:size])))
     msg._signed = signed_ok
     if signed_ok:
         msg._link_id = msgbuf[-13]
@@ -220,25 +233,31 @@ def _payload_values(msgtype: type) -> Callable[[mavlink.MAVLink_message], tuple]
     return values
 
 
+@functools.cache
+def _pack_plan(msgtype: type) -> tuple:
+    """What packing a message type needs, looked up once: its payload values, its struct's pack, its id's
+    two header fields, its CRC_EXTRA as the byte the CRC ends with."""
+    return (_payload_values(msgtype), msgtype.unpacker.pack, msgtype.id & 0xFFFF, msgtype.id >> 16,
+            _CRC_EXTRA_BYTES[msgtype.crc_extra])
+
+
 def pack_message(mav: mavlink.MAVLink, msg: mavlink.MAVLink_message) -> bytes:
     """``msg`` as MAVLink 2 bytes from ``mav`` (its ids, sequence and signing), as ``mav.send`` packs it."""
-    msgtype = type(msg)
-    full = msgtype.unpacker.pack(*_payload_values(msgtype)(msg))
+    values, pack, id_low, id_high, crc_extra = _pack_plan(type(msg))
+    full = pack(*values(msg))
     payload = full.rstrip(b"\x00") or full[:1]  # MAVLink 2 trims trailing zeros (keeps one byte)
-    length = len(payload)
     signing = mav.signing
     signed = signing.sign_outgoing
-    msg_id = msgtype.id
-    frame = bytearray(_HEADER.pack(_MAGIC, length, _SIGNED if signed else 0, 0, mav.seq, mav.srcSystem,
-                                   mav.srcComponent, msg_id & 0xFFFF, msg_id >> 16))
-    frame += payload
-    frame += _CRC.pack(_frame_crc(frame[1:], msgtype.crc_extra))
+    header = _HEADER.pack(_MAGIC, len(payload), _SIGNED if signed else 0, 0, mav.seq, mav.srcSystem,
+                          mav.srcComponent, id_low, id_high)
+    frame = header + payload
+    frame += _CRC.pack(_frame_crc(memoryview(frame)[1:], crc_extra))
     if signed:
         frame += _SIGN_STAMP.pack(signing.link_id, signing.timestamp)[:7]
         frame += hashlib.sha256(signing.secret_key + frame).digest()[:6]
         signing.timestamp += 1
     mav.seq = (mav.seq + 1) % 256
-    return bytes(frame)
+    return frame
 
 
 def parse_datagram(mav: mavlink.MAVLink, data: bytes) -> list[mavlink.MAVLink_message]:

@@ -32,9 +32,10 @@ class Battery:
     def remaining_fraction(self) -> float:
         return max(0.0, 1.0 - self.consumed_mah / self.params.capacity_mah)
 
-    def open_circuit_v(self) -> float:
+    def open_circuit_v(self, remaining_fraction: float | None = None) -> float:
         p = self.params
-        return p.cells * (p.empty_cell_v + (p.full_cell_v - p.empty_cell_v) * self.remaining_fraction())
+        fraction = self.remaining_fraction() if remaining_fraction is None else remaining_fraction
+        return p.cells * (p.empty_cell_v + (p.full_cell_v - p.empty_cell_v) * fraction)
 
     def drain(self, motor_fractions: Sequence[float], dt_s: float) -> None:
         p = self.params
@@ -50,6 +51,6 @@ class Battery:
         self.consumed_mah = 0.0
 
     def sample(self) -> BatterySample:
-        voltage = self.open_circuit_v() - self.current_a * self.params.internal_resistance_ohm
-        return BatterySample(voltage_v=voltage, current_a=self.current_a, consumed_mah=self.consumed_mah,
-                             remaining_fraction=self.remaining_fraction(), cell_count=self.params.cells)
+        remaining = self.remaining_fraction()  # once: the autopilot reads a sample every tick
+        voltage = self.open_circuit_v(remaining) - self.current_a * self.params.internal_resistance_ohm
+        return BatterySample(voltage, self.current_a, self.consumed_mah, remaining, self.params.cells)
