@@ -66,7 +66,8 @@ TIMED = {
         ("mission.painter", "PaintMission", "imu", "  contact detection"),
         ("mission.main", "MissionComputer", "tick", "answer the frame: mission tick"),
         ("mission.painter", "PaintMission", "tick", "  painter"),
-        ("mission.link", "VehicleLink", "send", "  pack, sign, send"),
+        ("mission.link", "VehicleLink", "send", "  pack and sign (sent at the answer's end)"),
+        ("mission.link", "VehicleLink", "_send_bytes", "  sendto"),
     ),
 }
 
