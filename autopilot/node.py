@@ -141,10 +141,9 @@ class AutopilotNode:
         if msg.get_type() == "ODOMETRY":
             if msg.frame_id not in (mavlink.MAV_FRAME_LOCAL_FRD, mavlink.MAV_FRAME_LOCAL_NED):
                 return
-            yaw = frames.yaw_of_rotmat(frames.quat_wxyz_to_rotmat(msg.q))
-            self.vision.on_vision(now_s, np.array([msg.x, msg.y, msg.z]), np.array([msg.vx, msg.vy, msg.vz]), yaw)
+            self.vision.on_vision(now_s, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz), frames.yaw_of_quat_wxyz(msg.q))
         else:
-            self.vision.on_vision(now_s, np.array([msg.x, msg.y, msg.z]), np.full(3, np.nan), msg.yaw)
+            self.vision.on_vision(now_s, (msg.x, msg.y, msg.z), (math.nan,) * 3, msg.yaw)
 
     def _setup_signing(self, source: LinkState, msg: mavlink.MAVLink_message) -> None:
         """Accept a new key on this link only while disarmed (PX4); never forwarded."""

@@ -61,12 +61,13 @@ class VisionPositionSource:
         self._steps = 0
         self._tilt_checked_us: int | None = None  # the last still, disarmed sample that confirmed the tilt
 
-    def on_vision(self, receive_time_s: float, position_ned: np.ndarray, velocity_ned: np.ndarray,
-                  yaw_rad: float) -> None:
+    def on_vision(self, receive_time_s: float, position_ned, velocity_ned, yaw_rad: float) -> None:
+        """``position_ned``, ``velocity_ned``: three numbers each (NaN velocity axes: unknown, taken as 0)."""
         first = self._vision_yaw is None
         self._vision_time_s = receive_time_s
-        self._position = np.asarray(position_ned, float)
-        self._velocity = np.where(np.isfinite(velocity_ned), velocity_ned, 0.0)
+        self._position = np.array(position_ned, float)
+        # per axis in Python, then one array: numpy's where/isfinite on three numbers cost more (50 Hz)
+        self._velocity = np.array([float(v) if math.isfinite(v) else 0.0 for v in velocity_ned])
         self._vision_yaw = yaw_rad
         if first:  # align the heading at once, then track it
             roll, pitch, _ = frames.euler_zyx_of_rotmat(self._r)
@@ -118,7 +119,8 @@ class VisionPositionSource:
         age = now_s - self._vision_time_s
         valid = age <= self.timeout_s
         position = self._position + self._velocity * min(max(age, 0.0), self.timeout_s)
-        return PoseSample(int(now_s * 1e6), position, self._velocity.copy(), self._r.copy(), valid)
+        # the velocity and attitude arrays are replaced, never changed in place: the sample may share them (250 Hz)
+        return PoseSample(int(now_s * 1e6), position, self._velocity, self._r, valid)
 
 
 # typed: compiled (or loaded from the cache) at import, not at its first call in flight (README, "Speed")

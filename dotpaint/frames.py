@@ -109,6 +109,13 @@ def quat_wxyz_to_rotmat(q: np.ndarray) -> np.ndarray:
     ])
 
 
+def yaw_of_quat_wxyz(q: np.ndarray) -> float:
+    """:func:`yaw_of_rotmat` of :func:`quat_wxyz_to_rotmat` without the matrix: the same operations on the same
+    normalised components, so the same float (it runs for every ODOMETRY, 50 times a simulated second)."""
+    w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)
+    return math.atan2(2 * (x * y + w * z), 1 - 2 * (y * y + z * z))
+
+
 def flu_attitude_to_frd_ned(r_rho_from_flu: np.ndarray) -> np.ndarray:
     """Body-FLU-to-R_rho rotation -> body-FRD-to-NED rotation (MAVLink attitude)."""
     return FLIP_YZ @ np.asarray(r_rho_from_flu, float) @ FLIP_YZ

@@ -125,25 +125,22 @@ _CRC_EXTRA_BYTES = tuple(bytes((b,)) for b in range(256))
 
 
 @functools.cache
-def _arguments(msgtype: type) -> Callable[[tuple], tuple | list]:
+def _arguments(msgtype: type) -> Callable[[tuple], tuple]:
     """The constructor's arguments from the unpacked struct, as pymavlink's decode makes them (precomputed
     per message type): the fields reordered, arrays as lists, strings cut at their first NUL."""
     lengths, orders = msgtype.lengths, msgtype.orders
-    strings = tuple(i for i, t in enumerate(msgtype.fieldtypes) if t == "char")
+    strings = {i for i, t in enumerate(msgtype.fieldtypes) if t == "char"}
     if sum(lengths) == len(lengths) and not strings:  # only reordering: one C call
         return operator.itemgetter(*orders) if len(orders) > 1 else lambda t: (t[orders[0]],)
-    plan = (None if sum(lengths) == len(lengths)
-            else tuple((sum(lengths[:order]), lengths[order]) for order in orders))
-
-    def arguments(t: tuple) -> list:
-        if plan is None:
-            args = [t[o] for o in orders]
-        else:
-            args = [t[tip] if n == 1 or isinstance(t[tip], bytes) else list(t[tip:tip + n]) for tip, n in plan]
-        for i in strings:
-            args[i] = args[i].rstrip(b"\x00")
-        return args
-    return arguments
+    # one expression, made once per type (a loop over the fields cost three times as much with arrays):
+    # pymavlink's rule, an array is a list unless the struct gives it as one bytes value ("Ns")
+    unpacked_bytes = [isinstance(v, bytes) for v in msgtype.unpacker.unpack(bytes(msgtype.unpacker.size))]
+    parts = []
+    for i, order in enumerate(orders):
+        tip, n = sum(lengths[:order]), lengths[order]
+        part = f"t[{tip}]" if n == 1 or unpacked_bytes[tip] else f"list(t[{tip}:{tip + n}])"
+        parts.append(part + '.rstrip(b"\\x00")' if i in strings else part)
+    return eval(f"lambda t: ({', '.join(parts)},)")  # noqa: S307 -- indices computed here
 
 
 def _check_frame_signature(mav: mavlink.MAVLink, msgbuf: bytearray, msg_id: int, signed: bool,
@@ -220,17 +217,10 @@ def _payload_values(msgtype: type) -> Callable[[mavlink.MAVLink_message], tuple]
     if all(n == 0 for _, n in plan):
         getter = operator.attrgetter(*(name for name, _ in plan))
         return getter if len(plan) > 1 else lambda msg: (getter(msg),)
-
-    def values(msg: mavlink.MAVLink_message) -> tuple:
-        out = []
-        for name, n in plan:
-            value = getattr(msg, name)
-            if n:
-                out.extend(value[:n])
-            else:
-                out.append(value)
-        return tuple(out)
-    return values
+    # with arrays: one expression, made once per type from the dialect's field names (a loop over the
+    # fields cost three times as much for ODOMETRY's 20, two 21-element arrays among them)
+    fields = ", ".join(f"*msg.{name}[:{n}]" if n else f"msg.{name}" for name, n in plan)
+    return eval(f"lambda msg: ({fields},)")  # noqa: S307 -- identifiers of pymavlink's generated dialect
 
 
 @functools.cache

@@ -98,7 +98,8 @@ class VioLocalizer:
             first = self.reset_counter is None
             self.reset_counter = reset_counter
             self._restart(keep_bias=not first)
-            self.ekf.x[0:3] = position_ned
+            self.ekf.x[0:3] = position_ned  # in place only in the array _restart just made: readers see a new state
+            # by a new array (mission.onboard_localization converts the pose once per state array)
             return
         replay = []  # the steps after the image's instant: the newest few of the history
         while self._history and self._history[-1][0] > image_time_s:

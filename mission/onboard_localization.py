@@ -18,6 +18,8 @@ class OnboardLocalization:
         self.localizer = VioLocalizer()
         self._yaw_ned = 0.0  # the tracker's heading, passed on (the EKF estimates position only)
         self._last_vision_us = -1
+        self._state_seen: np.ndarray | None = None  # the EKF state array the position below was made from
+        self._rho: tuple[np.ndarray, np.ndarray] = (np.zeros(3), np.zeros(3))  # its position and velocity in R_rho
 
     def tracker(self, msg: mavlink.MAVLink_message) -> None:
         if msg.time_usec <= self._last_vision_us:
@@ -25,13 +27,16 @@ class OnboardLocalization:
         self._last_vision_us = msg.time_usec
         sigma = math.sqrt(msg.pose_covariance[0]) if msg.pose_covariance[0] > 0 else 0.01
         self.localizer.vision(msg.time_usec * 1e-6, np.array([msg.x, msg.y, msg.z]), sigma, msg.reset_counter)
-        self._yaw_ned = frames.yaw_of_rotmat(frames.quat_wxyz_to_rotmat(msg.q))
+        self._yaw_ned = frames.yaw_of_quat_wxyz(msg.q)
 
     def imu(self, msg: mavlink.MAVLink_message, vehicle: VehicleState) -> None:
         t = msg.time_usec * 1e-6
-        self.localizer.imu(t, np.array([msg.xacc, msg.yacc, msg.zacc]), vehicle.r_ned_from_frd)
-        vehicle.set_position(frames.ned_to_rho(self.localizer.position_ned),
-                             frames.ned_to_rho(self.localizer.velocity_ned), t)
+        loc = self.localizer
+        loc.imu(t, np.array([msg.xacc, msg.yacc, msg.zacc]), vehicle.r_ned_from_frd)
+        if loc.ekf.x is not self._state_seen:  # a new state (it predicts every IMU_PER_STEP samples): convert it
+            self._state_seen = loc.ekf.x
+            self._rho = frames.ned_to_rho(loc.position_ned), frames.ned_to_rho(loc.velocity_ned)
+        vehicle.set_position(*self._rho, t)
 
     def odometry(self, mav: mavlink.MAVLink, now_s: float) -> mavlink.MAVLink_message | None:
         """Our pose for the autopilot; None until the tracker has been heard (no valid position yet)."""

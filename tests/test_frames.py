@@ -52,6 +52,13 @@ def test_quaternion_round_trip():
         assert np.allclose(frames.rotmat_to_quat_wxyz(frames.quat_wxyz_to_rotmat(q)), q, atol=1e-9)
 
 
+def test_yaw_of_a_quaternion_is_the_yaw_of_its_matrix_to_the_last_bit():
+    for _ in range(2000):
+        q = RNG.normal(size=4) * RNG.uniform(0.5, 2.0)  # not normalised, as a message's may not be
+        assert frames.yaw_of_quat_wxyz(q) == frames.yaw_of_rotmat(frames.quat_wxyz_to_rotmat(q))
+        assert frames.yaw_of_quat_wxyz(list(q)) == frames.yaw_of_rotmat(frames.quat_wxyz_to_rotmat(list(q)))
+
+
 def test_euler_of_pure_yaw():
     roll, pitch, yaw = frames.euler_zyx_of_rotmat(frames.rot_z(0.4))
     assert (roll, pitch) == pytest.approx((0.0, 0.0))

@@ -2,6 +2,7 @@
 import math
 import os
 import random
+import struct
 import time
 
 import pytest
@@ -165,6 +166,26 @@ def test_direct_codec_is_pymavlinks_on_good_and_corrupt_datagrams(signed):
         view = lambda ms: [(m.get_type(), m.get_srcSystem(), m.get_srcComponent(), m.get_seq(), m.get_signed(),
                             bytes(m.get_msgbuf()), str(m.to_dict())) for m in ms]
         assert view(fast) == view(slow), trial
+
+
+def test_direct_codec_is_pymavlinks_for_every_message_type():
+    """Every message type of the dialect, from random payload bytes (NaNs, strings, arrays and all):
+    parse_datagram makes pymavlink's message, and pack_message packs it back into pymavlink's bytes."""
+    rng = random.Random(11)
+    ours, theirs = mavlink.MAVLink(None, 1, 1), mavlink.MAVLink(None, 1, 1)
+    for msg_id, msgtype in sorted(mavlink.mavlink_map.items()):
+        payload = bytes(rng.randrange(256) for _ in range(msgtype.unpacker.size)).rstrip(b"\x00") or b"\x00"
+        header = struct.pack("<BBBBBBBHB", mavlink.PROTOCOL_MARKER_V2, len(payload), 0, 0, 7, 1, 1,
+                             msg_id & 0xFFFF, msg_id >> 16)
+        crc = mavlink.x25crc(header[1:] + payload + bytes((msgtype.crc_extra,))).crc
+        frame = header + payload + struct.pack("<H", crc)
+        fast = parse_datagram(new_parser(1, 191), frame)
+        slow = _parse_with_pymavlink(new_parser(1, 191), frame)
+        assert [(m.get_type(), bytes(m.get_msgbuf()), str(m.to_dict())) for m in fast] == \
+            [(m.get_type(), bytes(m.get_msgbuf()), str(m.to_dict())) for m in slow], msgtype.msgname
+        assert len(fast) == 1, msgtype.msgname
+        theirs.seq = ours.seq
+        assert pack_message(ours, fast[0]) == fast[0].pack(theirs), msgtype.msgname
 
 
 def test_lockstep_time_starts_when_the_mission_computer_is_heard(processes):
