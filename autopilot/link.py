@@ -18,7 +18,8 @@ from typing import BinaryIO
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from dotpaint.mavlink_udp import bind_udp, enable_signing, new_parser, pack_message, parse_datagram, receive_all
+from dotpaint.mavlink_udp import (Payload, bind_udp, enable_signing, new_parser, pack_message, parse_datagram,
+                                  receive_all)
 from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID
 
 UNSIGNED_ALLOWED = frozenset({mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
@@ -63,8 +64,8 @@ class UdpLink:
         self.mav = new_parser(AUTOPILOT_SYSID, AUTOPILOT_COMPID)
         self.seen: set[tuple[int, int]] = set()  # (sysid, compid) heard on this link
         self.ignored_unsigned = 0  # unsigned HEARTBEAT / RADIO_STATUS on a signed link
-        self._outbox: list[tuple[mavlink.MAVLink_message, mavlink.MAVLink]] = []
-        self.last_datagram: list[tuple[mavlink.MAVLink_message, mavlink.MAVLink]] = []  # the last flush
+        self._outbox: list[tuple[mavlink.MAVLink_message | Payload, mavlink.MAVLink]] = []
+        self.last_datagram: list[tuple[mavlink.MAVLink_message | Payload, mavlink.MAVLink]] = []  # the last flush
         if config.signing_key is not None:
             self.set_signing_key(config.signing_key)
 
@@ -89,10 +90,10 @@ class UdpLink:
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(str(self.mav.signing.timestamp))
 
-    def send(self, msg: mavlink.MAVLink_message) -> None:
+    def send(self, msg: mavlink.MAVLink_message | Payload) -> None:
         self.send_bytes(self._pack(msg))
 
-    def queue(self, msg: mavlink.MAVLink_message, mav: mavlink.MAVLink | None = None) -> None:
+    def queue(self, msg: mavlink.MAVLink_message | Payload, mav: mavlink.MAVLink | None = None) -> None:
         """Hold a message for :meth:`flush`: one datagram carries many messages.
 
         MAVLink over UDP is a byte stream cut into datagrams; every parser
@@ -103,7 +104,7 @@ class UdpLink:
         """
         self._outbox.append((msg, mav or self.mav))
 
-    def _pack(self, msg: mavlink.MAVLink_message) -> bytes:
+    def _pack(self, msg: mavlink.MAVLink_message | Payload) -> bytes:
         packed = pack_message(self.mav, msg)
         if self.tlog is not None:
             self.tlog.write(packed)

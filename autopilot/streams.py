@@ -15,6 +15,7 @@ from autopilot import telemetry
 from autopilot.commander import Commander
 from autopilot.hal import PoseSample, VehicleHal
 from autopilot.link import UdpLink
+from dotpaint.mavlink_udp import Payload
 
 # Default streams (Hz), as PX4's "onboard" (API) and "normal" (GCS) profiles.
 API_STREAMS_HZ = {"HEARTBEAT": 1, "HIGHRES_IMU": 50, "ATTITUDE_QUATERNION": 50, "ATTITUDE": 20,
@@ -62,20 +63,20 @@ class TelemetryBuilder:
         self.params = params
         self.pose = pose  # the pose the autopilot flies on (HAL or external vision)
 
-    def build(self, name: str, mav: mavlink.MAVLink) -> mavlink.MAVLink_message | None:
+    def build(self, name: str, mav: mavlink.MAVLink) -> mavlink.MAVLink_message | Payload | None:
         """None: nothing to say (PX4 sends LOCAL_POSITION_NED only while the position is valid,
         which is how a client knows it may arm a vehicle that flies on vision)."""
         c, pose = self.commander, self.pose()
         if name == "HEARTBEAT":
             return telemetry.heartbeat(mav, c)
         if name == "HIGHRES_IMU":
-            return telemetry.highres_imu(mav, self.hal.read_imu())
+            return telemetry.highres_imu(self.hal.read_imu())
         if name == "ATTITUDE":
-            return telemetry.attitude(mav, pose, self.hal.read_imu())
+            return telemetry.attitude(pose, self.hal.read_imu())
         if name == "ATTITUDE_QUATERNION":
-            return telemetry.attitude_quaternion(mav, pose, self.hal.read_imu())
+            return telemetry.attitude_quaternion(pose, self.hal.read_imu())
         if name == "LOCAL_POSITION_NED":
-            return telemetry.local_position_ned(mav, pose) if pose.valid else None
+            return telemetry.local_position_ned(pose) if pose.valid else None
         if name == "EXTENDED_SYS_STATE":
             return telemetry.extended_sys_state(mav, c)
         if name == "SYS_STATUS":
@@ -85,7 +86,7 @@ class TelemetryBuilder:
         if name == "HOME_POSITION":
             return telemetry.home_position(mav, c)
         if name == "SYSTEM_TIME":
-            return telemetry.system_time(mav, self.hal.time_us())
+            return telemetry.system_time(self.hal.time_us())
         if name == "GLOBAL_POSITION_INT":
             return telemetry.global_position_int(mav, pose, c)
         if name == "MISSION_CURRENT":
@@ -94,7 +95,7 @@ class TelemetryBuilder:
 
 
 def queue_due(links: list[LinkState], now_us: int,
-              build: Callable[[str, mavlink.MAVLink], mavlink.MAVLink_message | None]) -> None:
+              build: Callable[[str, mavlink.MAVLink], mavlink.MAVLink_message | Payload | None]) -> None:
     """Queue every stream message due at ``now_us`` on its link."""
     for state in links:
         if now_us < state.next_due_us:

@@ -8,12 +8,19 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.commander import Commander
 from autopilot.hal import BatterySample, ImuSample, PoseSample
 from dotpaint import frames
+from dotpaint.mavlink_udp import Payload, payload_encoder
 from dotpaint.px4 import Px4Mode
 
 SENSORS_PRESENT = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
                    | mavlink.MAV_SYS_STATUS_SENSOR_VISION_POSITION | mavlink.MAV_SYS_STATUS_GEOFENCE)
 FIELDS_UPDATED_ACCEL_GYRO = 0x3F
+# the streams due every few ticks, built straight into their payloads (dotpaint.mavlink_udp.Payload)
+_HIGHRES_IMU = payload_encoder(mavlink.MAVLink_highres_imu_message)
+_ATTITUDE = payload_encoder(mavlink.MAVLink_attitude_message)
+_ATTITUDE_QUATERNION = payload_encoder(mavlink.MAVLink_attitude_quaternion_message)
+_LOCAL_POSITION_NED = payload_encoder(mavlink.MAVLink_local_position_ned_message)
+_SYSTEM_TIME = payload_encoder(mavlink.MAVLink_system_time_message)
 
 
 def heartbeat(mav: mavlink.MAVLink, cmd: Commander) -> mavlink.MAVLink_message:
@@ -27,28 +34,28 @@ def heartbeat(mav: mavlink.MAVLink, cmd: Commander) -> mavlink.MAVLink_message:
                                 cmd.mode.custom_mode, status)
 
 
-def highres_imu(mav: mavlink.MAVLink, imu: ImuSample) -> mavlink.MAVLink_message:
+def highres_imu(imu: ImuSample) -> Payload:
     (ax, ay, az), (gx, gy, gz) = imu.accel_frd_mps2.tolist(), imu.gyro_frd_radps.tolist()  # 250 Hz: one call each
-    return mav.highres_imu_encode(imu.time_us, ax, ay, az, gx, gy, gz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                                  imu.temperature_degc, FIELDS_UPDATED_ACCEL_GYRO, 0)
+    return _HIGHRES_IMU(imu.time_us, ax, ay, az, gx, gy, gz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                        imu.temperature_degc, FIELDS_UPDATED_ACCEL_GYRO, 0)
 
 
-def attitude(mav: mavlink.MAVLink, pose: PoseSample, imu: ImuSample) -> mavlink.MAVLink_message:
+def attitude(pose: PoseSample, imu: ImuSample) -> Payload:
     roll, pitch, yaw = frames.euler_zyx_of_rotmat(pose.r_ned_from_frd)
     g = imu.gyro_frd_radps
-    return mav.attitude_encode(pose.time_us // 1000, roll, pitch, yaw, float(g[0]), float(g[1]), float(g[2]))
+    return _ATTITUDE(pose.time_us // 1000, roll, pitch, yaw, float(g[0]), float(g[1]), float(g[2]))
 
 
-def attitude_quaternion(mav: mavlink.MAVLink, pose: PoseSample, imu: ImuSample) -> mavlink.MAVLink_message:
+def attitude_quaternion(pose: PoseSample, imu: ImuSample) -> Payload:
     q = frames.rotmat_to_quat_wxyz(pose.r_ned_from_frd)
     g = imu.gyro_frd_radps
-    return mav.attitude_quaternion_encode(pose.time_us // 1000, *map(float, q), float(g[0]), float(g[1]),
-                                          float(g[2]), [0.0, 0.0, 0.0, 0.0])
+    return _ATTITUDE_QUATERNION(pose.time_us // 1000, *map(float, q), float(g[0]), float(g[1]), float(g[2]),
+                                (0.0, 0.0, 0.0, 0.0))
 
 
-def local_position_ned(mav: mavlink.MAVLink, pose: PoseSample) -> mavlink.MAVLink_message:
+def local_position_ned(pose: PoseSample) -> Payload:
     p, v = pose.position_ned_m, pose.velocity_ned_mps
-    return mav.local_position_ned_encode(pose.time_us // 1000, *map(float, p), *map(float, v))
+    return _LOCAL_POSITION_NED(pose.time_us // 1000, *map(float, p), *map(float, v))
 
 
 def extended_sys_state(mav: mavlink.MAVLink, cmd: Commander) -> mavlink.MAVLink_message:
@@ -108,8 +115,8 @@ def _int16(x: float) -> int:
     return max(-32768, min(32767, int(x)))
 
 
-def system_time(mav: mavlink.MAVLink, time_us: int) -> mavlink.MAVLink_message:
-    return mav.system_time_encode(0, time_us // 1000)
+def system_time(time_us: int) -> Payload:
+    return _SYSTEM_TIME(0, time_us // 1000)
 
 
 def autopilot_version(mav: mavlink.MAVLink) -> mavlink.MAVLink_message:

@@ -28,6 +28,7 @@ import time
 import types
 from collections.abc import Callable
 from pathlib import Path
+from typing import NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -223,6 +224,30 @@ def _payload_values(msgtype: type) -> Callable[[mavlink.MAVLink_message], tuple]
     return eval(f"lambda msg: ({fields},)")  # noqa: S307 -- identifiers of pymavlink's generated dialect
 
 
+class Payload(NamedTuple):
+    """A message as its type and its payload's bytes, for :func:`pack_message`: what the streams build at
+    250 Hz (pymavlink's message object, then reading its fields back to pack them, cost three times the
+    struct's own pack)."""
+
+    msgtype: type
+    payload: bytes
+
+
+@functools.cache
+def payload_encoder(msgtype: type) -> Callable[..., Payload]:
+    """A function of the message's fields, in the order of pymavlink's ``<name>_encode`` (every field, arrays
+    as sequences of their length), that makes its :class:`Payload`: the same bytes as pymavlink's.  A type
+    with a text field is refused (its text needs pymavlink's encoding)."""
+    if "char" in msgtype.fieldtypes:
+        raise ValueError(f"{msgtype.msgname}: a text field; use pymavlink's encoder")
+    wire_field = {order: i for i, order in enumerate(msgtype.orders)}  # wire position -> declared field
+    names = [f"f{i}" for i in range(len(msgtype.orders))]
+    wire = ", ".join(f"*{names[wire_field[k]]}[:{n}]" if n else names[wire_field[k]]
+                     for k, n in enumerate(msgtype.array_lengths))
+    return eval(f"lambda {', '.join(names)}: Payload(msgtype, pack({wire}))",  # noqa: S307 -- names made here
+                {"Payload": Payload, "msgtype": msgtype, "pack": msgtype.unpacker.pack})
+
+
 @functools.cache
 def _pack_plan(msgtype: type) -> tuple:
     """What packing a message type needs, looked up once: its payload values, its struct's pack, its id's
@@ -231,10 +256,14 @@ def _pack_plan(msgtype: type) -> tuple:
             _CRC_EXTRA_BYTES[msgtype.crc_extra])
 
 
-def pack_message(mav: mavlink.MAVLink, msg: mavlink.MAVLink_message) -> bytes:
+def pack_message(mav: mavlink.MAVLink, msg: mavlink.MAVLink_message | Payload) -> bytes:
     """``msg`` as MAVLink 2 bytes from ``mav`` (its ids, sequence and signing), as ``mav.send`` packs it."""
-    values, pack, id_low, id_high, crc_extra = _pack_plan(type(msg))
-    full = pack(*values(msg))
+    if type(msg) is Payload:
+        msgtype, full = msg
+        _, _, id_low, id_high, crc_extra = _pack_plan(msgtype)
+    else:
+        values, pack, id_low, id_high, crc_extra = _pack_plan(type(msg))
+        full = pack(*values(msg))
     payload = full.rstrip(b"\x00") or full[:1]  # MAVLink 2 trims trailing zeros (keeps one byte)
     signing = mav.signing
     signed = signing.sign_outgoing

@@ -25,6 +25,7 @@ import time
 import numpy as np
 import zenoh
 
+from autopilot import telemetry
 from autopilot.link import TlogWriter
 from autopilot.node import AutopilotNode
 from autopilot.params import ParamStore
@@ -213,7 +214,7 @@ class SimRunner:
         would, at times that depend on the machine's load (seen: two runs of one seed, the take-off 0.5 s
         apart, on a loaded machine).  A restarted mission computer finds its vehicle by the resent frame
         (mission/link.py adopts its autopilot on any of its messages)."""
-        self.api.queue(self.api.mav.system_time_encode(0, self.vehicle.time_us() // 1000))
+        self.api.queue(telemetry.system_time(self.vehicle.time_us()))
         self.node.flush()
 
     def run(self) -> None:

@@ -16,7 +16,7 @@ from conftest import FIXTURES  # noqa: E402
 from dotpaint import bus, mission_items  # noqa: E402
 from dotpaint.drawing import Dot, load_drawing  # noqa: E402
 from dotpaint.mavlink_udp import (_parse_with_pymavlink, enable_signing, new_parser, pack_message,  # noqa: E402
-                                  parse_datagram)
+                                  parse_datagram, payload_encoder)
 from dotpaint.px4 import LinkPorts, Px4Mode  # noqa: E402
 from sim_bridge.main import FRAME_TICKS  # noqa: E402
 from sim_bridge.vehicle import CONTROL_DT_S  # noqa: E402
@@ -170,7 +170,8 @@ def test_direct_codec_is_pymavlinks_on_good_and_corrupt_datagrams(signed):
 
 def test_direct_codec_is_pymavlinks_for_every_message_type():
     """Every message type of the dialect, from random payload bytes (NaNs, strings, arrays and all):
-    parse_datagram makes pymavlink's message, and pack_message packs it back into pymavlink's bytes."""
+    parse_datagram makes pymavlink's message, and pack_message packs it (and, for a type without text, the
+    Payload of its fields) back into pymavlink's bytes."""
     rng = random.Random(11)
     ours, theirs = mavlink.MAVLink(None, 1, 1), mavlink.MAVLink(None, 1, 1)
     for msg_id, msgtype in sorted(mavlink.mavlink_map.items()):
@@ -185,7 +186,12 @@ def test_direct_codec_is_pymavlinks_for_every_message_type():
             [(m.get_type(), bytes(m.get_msgbuf()), str(m.to_dict())) for m in slow], msgtype.msgname
         assert len(fast) == 1, msgtype.msgname
         theirs.seq = ours.seq
-        assert pack_message(ours, fast[0]) == fast[0].pack(theirs), msgtype.msgname
+        reference = fast[0].pack(theirs)
+        assert pack_message(ours, fast[0]) == reference, msgtype.msgname
+        if "char" not in msgtype.fieldtypes:  # the streams' path: the fields straight into the payload's bytes
+            theirs.seq = ours.seq
+            fields = [getattr(fast[0], name) for name in msgtype.fieldnames]
+            assert pack_message(ours, payload_encoder(msgtype)(*fields)) == fast[0].pack(theirs), msgtype.msgname
 
 
 def test_lockstep_time_starts_when_the_mission_computer_is_heard(processes):
