@@ -18,8 +18,8 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from dotpaint.mavlink_udp import (bind_udp, enable_signing, new_parser, pack_message, parse_datagram,  # noqa: E402
-                                  receive_all)
+from dotpaint.mavlink_udp import (Payload, bind_udp, enable_signing, new_parser, pack_message,  # noqa: E402
+                                  parse_datagram, receive_all)
 from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID  # noqa: E402
 
 PEER_SILENT_S = 2.0
@@ -65,7 +65,7 @@ class VehicleLink:
     def from_autopilot(self, msg: mavlink.MAVLink_message) -> bool:
         return msg.get_srcSystem() == self.target_system and msg.get_srcComponent() == AUTOPILOT_COMPID
 
-    def send(self, msg: mavlink.MAVLink_message) -> None:
+    def send(self, msg: mavlink.MAVLink_message | Payload) -> None:
         if self.peer is None:
             return  # nobody heard yet: nowhere to answer
         packed = pack_message(self.mav, msg)

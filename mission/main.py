@@ -23,7 +23,7 @@ import zenoh
 
 from dotpaint import airframe, bus, frames
 from dotpaint.lifecycle import freeze_startup_heap, stop_on_signals
-from dotpaint.mavlink_udp import PortInUse, read_key_file
+from dotpaint.mavlink_udp import Payload, PortInUse, payload_encoder, read_key_file
 from dotpaint.ports import Port, check_free
 from dotpaint.px4 import (AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID, TYPE_MASK_POSITION_YAW, TYPE_MASK_VELOCITY_YAW,
                           LinkPorts)
@@ -48,6 +48,7 @@ STATUS_REPEAT_S = 1.0  # the status is put again this often: a late or reconnect
 # whose drift moves contacts 3-6 cm off a line fitted over the ~150 s a segment takes.
 CONTACT_SIGMA_M = {"gt": 0.002, "vo": 0.015}
 HEARTBEAT_S = 1.0
+_SET_POSITION_TARGET = payload_encoder(mavlink.MAVLink_set_position_target_local_ned_message)  # once a frame
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -134,7 +135,7 @@ class MissionComputer:
         self._last_status_wall = 0.0
         self._last_imu_us = -1
         self._answered_ms = -1  # the last lockstep frame answered
-        self._last_setpoint: mavlink.MAVLink_message | None = None
+        self._last_setpoint: Payload | None = None
 
     # -- message handling -----------------------------------------------------
     def handle(self, msg) -> float | None:
@@ -196,7 +197,7 @@ class MissionComputer:
         if now_s - self._last_heartbeat_vehicle >= HEARTBEAT_S:
             self._last_heartbeat_vehicle = now_s
             self._heartbeat()
-        odometry = self.localization.odometry(self.link.mav, now_s) if self.localization is not None else None
+        odometry = self.localization.odometry(now_s) if self.localization is not None else None
         if odometry is not None:
             self.link.send(odometry)
         self._send_setpoint(now_s, setpoint)  # last: in lockstep it closes the frame
@@ -209,7 +210,7 @@ class MissionComputer:
             pos = np.zeros(3) if sp.position_rho_m is None else frames.rho_to_ned(sp.position_rho_m)
             vel = np.zeros(3) if sp.velocity_rho_mps is None else frames.rho_to_ned(sp.velocity_rho_mps)
         mask = TYPE_MASK_VELOCITY_YAW if sp.velocity_rho_mps is not None else TYPE_MASK_POSITION_YAW
-        self._last_setpoint = self.link.mav.set_position_target_local_ned_encode(
+        self._last_setpoint = _SET_POSITION_TARGET(
             int(round(now_s * 1000)), self.link.target_system, 1, mavlink.MAV_FRAME_LOCAL_NED, mask,
             *map(float, pos), *map(float, vel), 0.0, 0.0, 0.0, yaw, 0.0)
         self.link.send(self._last_setpoint)

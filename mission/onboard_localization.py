@@ -9,8 +9,12 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from dotpaint import frames
+from dotpaint.mavlink_udp import Payload, payload_encoder
 from mission.localizer import VioLocalizer
 from mission.vehicle_state import VehicleState
+
+
+_ODOMETRY = payload_encoder(mavlink.MAVLink_odometry_message)  # once a frame: straight into its payload
 
 
 class OnboardLocalization:
@@ -38,13 +42,13 @@ class OnboardLocalization:
             self._rho = frames.ned_to_rho(loc.position_ned), frames.ned_to_rho(loc.velocity_ned)
         vehicle.set_position(*self._rho, t)
 
-    def odometry(self, mav: mavlink.MAVLink, now_s: float) -> mavlink.MAVLink_message | None:
+    def odometry(self, now_s: float) -> Payload | None:
         """Our pose for the autopilot; None until the tracker has been heard (no valid position yet)."""
         loc = self.localizer
         if loc.reset_counter is None:
             return None
         var = loc.position_sigma_m() ** 2
-        return mav.odometry_encode(
+        return _ODOMETRY(
             int(round(now_s * 1e6)), mavlink.MAV_FRAME_LOCAL_FRD, mavlink.MAV_FRAME_BODY_FRD,
             *map(float, loc.position_ned), frames.quat_wxyz_of_yaw(self._yaw_ned), *map(float, loc.velocity_ned),
             math.nan, math.nan, math.nan, [var] + [0.0] * 20, [math.nan] + [0.0] * 20, loc.reset_counter,

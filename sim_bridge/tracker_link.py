@@ -8,10 +8,13 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from dotpaint import frames
-from dotpaint.mavlink_udp import enable_signing
+from dotpaint.mavlink_udp import Payload, enable_signing, payload_encoder
 from dotpaint.px4 import AUTOPILOT_SYSID
 from sim_bridge.vehicle import SimVehicle
 from sim_bridge.vo import VisualOdometry, VoParams
+
+
+_ODOMETRY = payload_encoder(mavlink.MAVLink_odometry_message)  # 30 Hz: straight into its payload
 
 
 class TrackerLink:
@@ -22,7 +25,7 @@ class TrackerLink:
             enable_signing(self.mav, signing_key)
         self._was_armed = False
 
-    def step(self, vehicle: SimVehicle, armed: bool) -> list[mavlink.MAVLink_message]:
+    def step(self, vehicle: SimVehicle, armed: bool) -> list[Payload]:
         """The ODOMETRY messages of the samples due now (packed by :attr:`mav` when sent)."""
         time_s, armed_now = vehicle.time_s(), armed and not self._was_armed
         self._was_armed = armed
@@ -35,7 +38,7 @@ class TrackerLink:
         for sample in self.vo.step(time_s, position, r_w_flu):
             q = frames.rotmat_to_quat_wxyz(sample.r_frd_from_body_frd)
             cov = [self.vo.params.noise_m ** 2] + [0.0] * 20
-            messages.append(self.mav.odometry_encode(
+            messages.append(_ODOMETRY(
                 sample.time_us, mavlink.MAV_FRAME_LOCAL_FRD, mavlink.MAV_FRAME_BODY_FRD,
                 *map(float, sample.position_frd_m), list(map(float, q)), math.nan, math.nan, math.nan, math.nan,
                 math.nan, math.nan, cov, [math.nan] + [0.0] * 20, sample.reset_counter,
