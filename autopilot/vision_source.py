@@ -21,6 +21,7 @@ its estimate 73 deg off and flipped at take-off.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numba
 import numpy as np
@@ -61,7 +62,8 @@ class VisionPositionSource:
         self._steps = 0
         self._tilt_checked_us: int | None = None  # the last still, disarmed sample that confirmed the tilt
 
-    def on_vision(self, receive_time_s: float, position_ned, velocity_ned, yaw_rad: float) -> None:
+    def on_vision(self, receive_time_s: float, position_ned: Sequence[float], velocity_ned: Sequence[float],
+                  yaw_rad: float) -> None:
         """``position_ned``, ``velocity_ned``: three numbers each (NaN velocity axes: unknown, taken as 0)."""
         first = self._vision_yaw is None
         self._vision_time_s = receive_time_s
