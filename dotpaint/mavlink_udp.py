@@ -220,8 +220,13 @@ def _payload_values(msgtype: type) -> Callable[[mavlink.MAVLink_message], tuple]
         return getter if len(plan) > 1 else lambda msg: (getter(msg),)
     # with arrays: one expression, made once per type from the dialect's field names (a loop over the
     # fields cost three times as much for ODOMETRY's 20, two 21-element arrays among them)
-    fields = ", ".join(f"*msg.{name}[:{n}]" if n else f"msg.{name}" for name, n in plan)
+    fields = _wire_values([(f"msg.{name}", n) for name, n in plan])
     return eval(f"lambda msg: ({fields},)")  # noqa: S307 -- identifiers of pymavlink's generated dialect
+
+
+def _wire_values(fields: list[tuple[str, int]]) -> str:
+    """Source text of the struct's values in wire order, from (expression, array length or 0) per wire field."""
+    return ", ".join(f"*{source}[:{n}]" if n else source for source, n in fields)
 
 
 class Payload(NamedTuple):
@@ -242,8 +247,7 @@ def payload_encoder(msgtype: type) -> Callable[..., Payload]:
         raise ValueError(f"{msgtype.msgname}: a text field; use pymavlink's encoder")
     wire_field = {order: i for i, order in enumerate(msgtype.orders)}  # wire position -> declared field
     names = [f"f{i}" for i in range(len(msgtype.orders))]
-    wire = ", ".join(f"*{names[wire_field[k]]}[:{n}]" if n else names[wire_field[k]]
-                     for k, n in enumerate(msgtype.array_lengths))
+    wire = _wire_values([(names[wire_field[k]], n) for k, n in enumerate(msgtype.array_lengths)])
     return eval(f"lambda {', '.join(names)}: Payload(msgtype, pack({wire}))",  # noqa: S307 -- names made here
                 {"Payload": Payload, "msgtype": msgtype, "pack": msgtype.unpacker.pack})
 

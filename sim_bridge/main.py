@@ -76,6 +76,7 @@ class SimRunner:
         self.node = AutopilotNode(self.vehicle, args.links, params, tlog,
                                   VisionPositionSource() if vo_mode else None)
         self.api_state = self.node.link_state("api")
+        self.gcs_state = self.node.link_state("gcs")
         self.api = self.api_state.link
         self.crew = GroundCrew(self.vehicle, scenario.battery.swap_time_s, scenario.battery.placement_scatter_m, np.random.default_rng([args.seed, 2]),
                                self.node.status_text)
@@ -115,7 +116,7 @@ class SimRunner:
     def frame(self) -> None:
         self.crew.step(self.node.commander.armed)
         if self.args.lockstep:
-            self._dispatch_link("gcs")  # the API link is applied in wait_for_mission
+            self._dispatch_link(self.gcs_state)  # the API link is applied in wait_for_mission
         else:
             self.node.poll()
         for _ in range(FRAME_TICKS):
@@ -141,8 +142,7 @@ class SimRunner:
         return (self.tracker.vo.true_in_frame(position_w) if self.tracker is not None
                 else frames.wall_to_rho(position_w, self.vehicle.origin_w, self.vehicle.gamma_rad))
 
-    def _dispatch_link(self, name: str) -> None:
-        state = self.node.link_state(name)
+    def _dispatch_link(self, state: LinkState) -> None:
         for msg in state.link.receive():
             self.node.dispatch(state, msg)
 
@@ -181,7 +181,7 @@ class SimRunner:
                     if state is self.api_state:
                         self._api_queue.extend(self.api.receive())
                     else:
-                        self._dispatch_link(state.link.name)
+                        self._dispatch_link(state)
 
     def _send_heartbeat(self, links: list[LinkState] | None = None) -> None:
         """A HEARTBEAT of the vehicle's state now, on ``links`` (default: every link)."""
@@ -202,7 +202,7 @@ class SimRunner:
                 last_greeting = now
             ready, _, _ = select.select(sockets, [], [], GREETING_S)
             if ready:
-                self._dispatch_link("gcs")
+                self._dispatch_link(self.gcs_state)
                 self._apply_api()
 
     def _mark_frame(self) -> None:
