@@ -10,7 +10,9 @@ call's count per frame, its mean and its share of its process's main loop, and t
 (``time.thread_time``: where that is far below the wall time, the thread was waiting or not running).  The timers go in through a
 ``sitecustomize`` on ``PYTHONPATH`` that acts only in those two processes, so the code measured is the
 code a run executes, unchanged.  Each timed call costs about half a microsecond more; nested
-timers count inside their parents.
+timers count inside their parents.  Last, the CPU per simulated second of the calls the issue's rates and
+seams fix (the simulator's 250 Hz periods; MAVLink's packing, signing, system calls and decoding in both
+processes) beside the budget that flying both tables in 30 minutes on 2 cores leaves a run.
 """
 from __future__ import annotations
 
@@ -70,6 +72,26 @@ TIMED = {
         ("mission.link", "VehicleLink", "_send_bytes", "  sendto"),
     ),
 }
+
+
+# Issue 11's last bar: both tables flown again in 30 minutes on 2 cores.  What that leaves per simulated
+# second follows from the simulated time of the tables' runs in results/ (their own data)
+BAR_MINUTES, BAR_CORES = 30, 2
+TABLE_RUNS = (REPO / "results" / "table1_runs.json", REPO / "results" / "table2_runs.json")
+# the simulator's calls made once per control period (250 Hz, a rate the issue keeps)
+PER_PERIOD = ("autopilot tick (250 Hz)", "vehicle step (2 mj_step + forces, IMU, pose)", "tracker model (vo)")
+# MAVLink over loopback UDP in both processes: packing and signing, the system calls, decoding and verifying
+TRANSPORT = {"sim_bridge": ("pack + sign one message", "sendto", "select (blocked: the answer not there yet)",
+                            "receive + decode"),
+             "mission": ("select (blocked: waiting for a frame)", "receive + decode",
+                         "pack and sign (sent at the answer's end)", "sendto")}
+
+
+def budget_ms_per_sim_s(runs_files=TABLE_RUNS, minutes: float = BAR_MINUTES, cores: int = BAR_CORES) -> tuple[float, float]:
+    """(the tables' simulated seconds, the CPU ms every process of a run may spend per simulated second to
+    fly them all in ``minutes`` on ``cores``, perfectly packed and without start-up)."""
+    sim_s = sum(run["sim_time_s"] for path in runs_files for run in json.loads(Path(path).read_text()))
+    return sim_s, cores * minutes * 60.0 / sim_s * 1e3
 
 
 def install(process: str, stats_path: str) -> None:
@@ -142,7 +164,32 @@ def render(stats: dict[str, dict], report: dict, speed_index_s: tuple[float, flo
                              f"{total_s / frames * 1e6:.1f} | {100 * total_s / loop_s:.1f} % | {cpu_s / count * 1e6:.1f} |")
         lines.append(f"| the whole loop | 1 | {loop_s / frames * 1e6:.1f} | {loop_s / frames * 1e6:.1f} | 100 % | "
                      f"{loop_cpu_s / frames * 1e6:.1f} |")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + _against_the_bar(stats, report["sim_time_s"])) + "\n"
+
+
+def _against_the_bar(stats: dict[str, dict], sim_time_s: float) -> list[str]:
+    """The CPU per simulated second of the calls whose rates and seams the issue keeps (the 250 Hz periods,
+    MAVLink over UDP) beside what the 30-minute bar leaves for every process of a run."""
+    def cpu_ms_per_sim_s(process: str, wanted) -> float:
+        calls = stats[process]["calls"]
+        return sum(entry[2] for label, entry in calls.items() if label.strip() in wanted) / sim_time_s * 1e3
+    sim_s, budget_ms = budget_ms_per_sim_s()
+    timed_periods = [label for label in PER_PERIOD if label in {k.strip() for k in stats["sim_bridge"]["calls"]}]
+    period_ms = cpu_ms_per_sim_s("sim_bridge", PER_PERIOD)
+    transport_ms = sum(cpu_ms_per_sim_s(process, labels) for process, labels in TRANSPORT.items())
+    loops_ms = sum(cpu_ms_per_sim_s(process, [timed[0][3]]) for process, timed in TIMED.items())
+
+    def share(ms: float) -> str:
+        return f"**{ms:.1f} ms** per simulated second, {100 * ms / budget_ms:.0f} % of it"
+    return ["", f"**Against the {BAR_MINUTES}-minute bar** (the CPU of each call's thread). Both tables' runs in "
+            f"`results/` simulate {sim_s:,.0f} s: to fly them in {BAR_MINUTES} min on {BAR_CORES} cores, perfectly "
+            "packed and without start-up, every process of a run together may spend "
+            f"**{budget_ms:.1f} ms of CPU per simulated second**. Here:", "",
+            f"- the simulator's calls at 250 Hz ({', '.join(timed_periods)}): {share(period_ms)};",
+            f"- MAVLink transport in both processes (pack and sign, `sendto`, `select`, receive and decode): "
+            f"{share(transport_ms)};",
+            f"- the two main loops in all: {share(loops_ms)} (the ground station, `dotpaint run` and zenoh's "
+            "threads come on top)."]
 
 
 def main(argv: list[str] | None = None) -> int:
