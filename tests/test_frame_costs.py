@@ -5,7 +5,7 @@ import json
 import re
 
 from conftest import FIXTURES
-from tools.frame_costs import COLLECTOR, TIMED, budget_ms_per_sim_s, main
+from tools.frame_costs import COLLECTOR, PER_PERIOD, TIMED, TRANSPORT, budget_ms_per_sim_s, main
 
 
 def test_frame_costs_counts_the_lockstep_frame_in_both_processes(tmp_path):
@@ -32,6 +32,13 @@ def test_frame_costs_counts_the_lockstep_frame_in_both_processes(tmp_path):
     periods, transport, loops = (float(ms) for ms, _ in shares)
     assert periods < loops and transport < loops  # parts of the two loops
     assert "(autopilot tick (250 Hz), vehicle step (2 mj_step + forces, IMU, pose))" in text  # gt: no tracker
+
+
+def test_the_budgets_parts_name_timed_calls():
+    """A renamed timer would drop out of the sums silently."""
+    timed = {process: {label.strip() for *_, label in calls} for process, calls in TIMED.items()}
+    assert set(PER_PERIOD) <= timed["sim_bridge"]
+    assert all(set(labels) <= timed[process] for process, labels in TRANSPORT.items())
 
 
 def test_the_budget_is_the_bar_over_the_tables_simulated_time(tmp_path):

@@ -170,11 +170,12 @@ def render(stats: dict[str, dict], report: dict, speed_index_s: tuple[float, flo
 def _against_the_bar(stats: dict[str, dict], sim_time_s: float) -> list[str]:
     """The CPU per simulated second of the calls whose rates and seams the issue keeps (the 250 Hz periods,
     MAVLink over UDP) beside what the 30-minute bar leaves for every process of a run."""
+    cpu_s = {process: {label.strip(): entry[2] for label, entry in stats[process]["calls"].items()} for process in TIMED}
+
     def cpu_ms_per_sim_s(process: str, wanted) -> float:
-        calls = stats[process]["calls"]
-        return sum(entry[2] for label, entry in calls.items() if label.strip() in wanted) / sim_time_s * 1e3
+        return sum(cpu_s[process].get(label.strip(), 0.0) for label in wanted) / sim_time_s * 1e3
     sim_s, budget_ms = budget_ms_per_sim_s()
-    timed_periods = [label for label in PER_PERIOD if label in {k.strip() for k in stats["sim_bridge"]["calls"]}]
+    timed_periods = [label for label in PER_PERIOD if label in cpu_s["sim_bridge"]]
     period_ms = cpu_ms_per_sim_s("sim_bridge", PER_PERIOD)
     transport_ms = sum(cpu_ms_per_sim_s(process, labels) for process, labels in TRANSPORT.items())
     loops_ms = sum(cpu_ms_per_sim_s(process, [timed[0][3]]) for process, timed in TIMED.items())
