@@ -6,8 +6,11 @@ written against this vehicle flies a real PX4 unchanged.
 from __future__ import annotations
 
 import enum
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
+PX4_DIR_ENV = "DOTPAINT_PX4_DIR"  # where a real PX4 SITL build is, when --px4-dir is not given
 AUTOPILOT_SYSID = 1
 AUTOPILOT_COMPID = 1
 MISSION_COMPUTER_COMPID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
@@ -19,6 +22,10 @@ GCS_LOCAL_PORT = 18570
 GCS_REMOTE_PORT = 14550
 API_LOCAL_PORT = 14580
 API_REMOTE_PORT = 14540
+PX4_SIMULATOR_PORT = 4560  # real PX4: its simulator_mavlink connects here (TCP), the MuJoCo world listens
+PERIPHERAL_LOCAL_PORT = 14280  # real PX4: its link for the simulated peripherals (PX4's "onboard payload" port)
+PERIPHERAL_REMOTE_PORT = 14030
+CAMERA_PORT = 19410  # real PX4: the mission computer's camera input (the tracker's ODOMETRY straight from the world)
 
 
 @dataclass(frozen=True)
@@ -29,18 +36,23 @@ class LinkPorts:
     gcs_remote: int
     api_local: int
     api_remote: int
+    px4_simulator: int  # TCP, real PX4 only (the world listens, PX4 connects)
+    peripheral_local: int  # UDP, real PX4 only: PX4 binds it
+    peripheral_remote: int  # UDP, real PX4 only: the simulator's battery monitor binds it
+    camera: int  # UDP, real PX4 in vo only: the mission computer binds it, the tracker model sends to it
 
     @classmethod
     def for_instance(cls, instance: int) -> "LinkPorts":
         """PX4 SITL's plan (each port + N) for N < 10; above, where PX4's plan would make
-        instance N's GCS port instance N+10's API port, a block of four from 20000 + 10 N."""
+        instance N's GCS port instance N+10's API port, a block of eight from 20000 + 10 N."""
         if not 0 <= instance < 4000:
             raise ValueError(f"vehicle instance {instance} outside 0..3999")
         if instance < 10:
             return cls(GCS_LOCAL_PORT + instance, GCS_REMOTE_PORT + instance,
-                       API_LOCAL_PORT + instance, API_REMOTE_PORT + instance)
+                       API_LOCAL_PORT + instance, API_REMOTE_PORT + instance, PX4_SIMULATOR_PORT + instance,
+                       PERIPHERAL_LOCAL_PORT + instance, PERIPHERAL_REMOTE_PORT + instance, CAMERA_PORT + instance)
         base = 20000 + 10 * instance
-        return cls(base, base + 1, base + 2, base + 3)
+        return cls(*range(base, base + 8))
 
 
 class Px4Mode(enum.Enum):
@@ -81,3 +93,20 @@ IGNORE_YAW = 1 << 10
 IGNORE_YAW_RATE = 1 << 11
 TYPE_MASK_POSITION_YAW = 0x09F8  # what MAVSDK sends for position + yaw
 TYPE_MASK_VELOCITY_YAW = 0x09C7  # velocity + yaw
+
+
+class Px4NotFound(ValueError):
+    """No PX4 build where the user pointed (or nowhere pointed)."""
+
+
+def find_px4_dir(px4_dir: str | Path | None) -> Path:
+    """The PX4 build folder from the option or :data:`PX4_DIR_ENV`; :class:`Px4NotFound` with a one-line reason."""
+    chosen = px4_dir or os.environ.get(PX4_DIR_ENV)
+    if not chosen:
+        raise Px4NotFound(f"--autopilot px4 needs a PX4 SITL build: give --px4-dir DIR or set {PX4_DIR_ENV} "
+                          "(DIR holds bin/px4 and etc/, e.g. PX4-Autopilot/build/px4_sitl_default)")
+    folder = Path(chosen).expanduser().resolve()
+    for needed in ("bin/px4", "etc/init.d-posix/rcS"):
+        if not (folder / needed).is_file():
+            raise Px4NotFound(f"--px4-dir {folder}: no {needed} there (expected a px4_sitl_default build folder)")
+    return folder

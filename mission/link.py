@@ -99,3 +99,22 @@ class VehicleLink:
 
     def close(self) -> None:
         self.sock.close()
+
+
+class CameraLink:
+    """The tracker's own UDP input (``--camera-url``): a camera on the companion computer, not behind the
+    autopilot.  Only its ODOMETRY is taken (:meth:`mission.main.MissionComputer.handle` checks the component)."""
+
+    def __init__(self, host: str, port: int):
+        self.sock = bind_udp(host, port, "mission computer camera input")
+        self.mav = new_parser(AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID)
+
+    def receive(self) -> list[mavlink.MAVLink_message]:
+        return [msg for data, _ in receive_all(self.sock) for msg in parse_datagram(self.mav, data)
+                if msg.get_type() == "ODOMETRY"]
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    def close(self) -> None:
+        self.sock.close()

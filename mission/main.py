@@ -34,7 +34,7 @@ from dotpaint.scenario import WALL_MODELS
 from mission.estimator_choice import ESTIMATORS, make_estimator
 from mission.estimators import RigidEstimate
 from mission.journal import Journal
-from mission.link import VehicleLink, mavlink
+from mission.link import CameraLink, VehicleLink, mavlink
 from mission.painter import PaintMission
 from mission.painter_types import PainterConfig, Setpoint, painter_config
 from mission.plan import build_plan
@@ -56,6 +56,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--instance", type=int, default=0, help="vehicle instance N: MAVLink port 14540 + N, zenoh 7447 + 10 N")
     p.add_argument("--url", help="where to listen for the autopilot, udpin:HOST:PORT (default udpin:127.0.0.1:14540 + N)")
+    p.add_argument("--camera-url", help="where the tracker (camera) sends its ODOMETRY, udpin:HOST:PORT, when it "
+                                        "is not routed through the autopilot's link (a camera on the companion "
+                                        "computer, as with a real PX4)")
     p.add_argument("--target-system", type=int, default=AUTOPILOT_SYSID, help="the autopilot's MAVLink system id")
     p.add_argument("--signing-key", type=Path, help="MAVLink 2 signing key file: sign everything, accept only signed")
     p.add_argument("--estimator", default="paper", choices=ESTIMATORS)
@@ -96,6 +99,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if scheme != "udpin" or not host or not port.isdigit() or not 0 < int(port) < 65536:
         p.error(f"--url {args.url!r}: expected udpin:HOST:PORT")
     args.host, args.port = host, int(port)
+    args.camera = None
+    if args.camera_url:
+        scheme, _, address = args.camera_url.partition(":")
+        camera_host, _, camera_port = address.rpartition(":")
+        if scheme != "udpin" or not camera_host or not camera_port.isdigit() or not 0 < int(camera_port) < 65536:
+            p.error(f"--camera-url {args.camera_url!r}: expected udpin:HOST:PORT")
+        args.camera = (camera_host, int(camera_port))
     args.zenoh_port = args.zenoh_port or bus.zenoh_ports(args.instance)[0]
     args.vehicle = args.vehicle or f"v{args.instance}"
     return args
@@ -111,6 +121,7 @@ class MissionComputer:
             self.localization = OnboardLocalization()
         key = read_key_file(args.signing_key) if args.signing_key else None
         self.link = VehicleLink(args.port, args.target_system, key, args.host)
+        self.camera = CameraLink(*args.camera) if args.camera is not None else None
         self.vehicle = VehicleState(use_local_position=args.localization == "gt")
         self.publisher = StatePublisher(session, args.vehicle)
         self.actions = VehicleActions(self.link.send, self.link.mav, self.vehicle)
@@ -136,6 +147,7 @@ class MissionComputer:
         self._last_imu_us = -1
         self._answered_ms = -1  # the last lockstep frame answered
         self._last_setpoint: Payload | None = None
+        self._sockets = [self.link.fileno()] + ([self.camera.fileno()] if self.camera is not None else [])
 
     # -- message handling -----------------------------------------------------
     def handle(self, msg) -> float | None:
@@ -223,8 +235,11 @@ class MissionComputer:
     def run(self) -> int:
         next_tick = time.monotonic()
         while not self.stop and not (self.args.exit_when_done and self.mission.done):
-            ready, _, _ = select.select([self.link.fileno()], [], [], 0.05)
-            messages = self.link.receive() if ready else []
+            ready, _, _ = select.select(self._sockets, [], [], 0.05)
+            messages = self.link.receive() if self.link.fileno() in ready else []
+            if self.camera is not None and self.camera.fileno() in ready:
+                for msg in self.camera.receive():
+                    self.handle(msg)
             if self._link_lost(messages):  # right after draining the socket: a thawed process's backlog counts
                 return 3
             for msg in messages:
@@ -312,6 +327,8 @@ def main(argv: list[str] | None = None) -> int:
             return computer.run()
         finally:
             computer.link.close()
+            if computer.camera is not None:
+                computer.camera.close()
             if computer.journal is not None:
                 computer.journal.close()
 

@@ -10,7 +10,7 @@ from autopilot.node import default_links
 from autopilot.streams import GCS_STREAMS_HZ
 from dotpaint import bus
 from dotpaint.mavlink_udp import read_key_file
-from dotpaint.px4 import LinkPorts
+from dotpaint.px4 import PX4_DIR_ENV, LinkPorts, Px4NotFound, find_px4_dir
 from dotpaint.scenario import BUILTIN, ScenarioError, load_scenario
 
 
@@ -26,7 +26,12 @@ def parse_args(argv: list[str] | None = None, description: str = "") -> argparse
     p.add_argument("--ideal", action="store_true",
                    help="the ideal world: every disturbance of the scenario's [disturbances] off (exact numbers)")
     p.add_argument("--instance", type=int, default=0, help="PX4 SITL instance: every port + N")
-    p.add_argument("--lockstep", action="store_true", help="advance only with the mission computer")
+    p.add_argument("--autopilot", default="own", choices=["own", "px4"],
+                   help="own: the project's PX4-like autopilot in this process; px4: a real PX4 SITL (--px4-dir) "
+                        "flies the vehicle through its simulator interface, at --speed times real time")
+    p.add_argument("--px4-dir", help=f"PX4 SITL build folder (bin/px4, etc/) for --autopilot px4 "
+                                     f"(default ${PX4_DIR_ENV})")
+    p.add_argument("--lockstep", action="store_true", help="advance only with the mission computer (own autopilot)")
     p.add_argument("--speed", type=float, default=1.0, help="wall-clock speed factor without lockstep")
     p.add_argument("--viewer", action="store_true", help="show the simulation in MuJoCo's viewer (needs a display)")
     p.add_argument("--lockstep-timeout", type=float, metavar="S",
@@ -64,6 +69,13 @@ def parse_args(argv: list[str] | None = None, description: str = "") -> argparse
         p.error(str(exc))
     if args.speed <= 0:
         p.error("--speed must be > 0")
+    if args.autopilot == "px4":
+        if args.lockstep or args.viewer:
+            p.error("--lockstep and --viewer are for the own autopilot (real PX4 keeps in step with the world itself)")
+        try:
+            args.px4_dir = find_px4_dir(args.px4_dir)
+        except Px4NotFound as exc:
+            p.error(str(exc))
     if args.viewer and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         p.error("--viewer needs a display, and neither DISPLAY nor WAYLAND_DISPLAY is set (a headless machine?): "
                 "run without --viewer and look at a run's report.html or replay.mcap (dotpaint replay) instead")

@@ -22,7 +22,6 @@ import sys
 import threading
 import time
 
-import numpy as np
 import zenoh
 
 from autopilot import telemetry
@@ -31,20 +30,14 @@ from autopilot.node import AutopilotNode
 from autopilot.params import ParamStore
 from autopilot.streams import LinkState
 from autopilot.vision_source import VisionPositionSource
-from dotpaint import bus, frames
-from dotpaint.lifecycle import freeze_startup_heap, stop_on_signals
+from dotpaint import bus
+from dotpaint.lifecycle import freeze_startup_heap
 from dotpaint.mavlink_udp import PortInUse
 from dotpaint.ports import Port, check_free
 from dotpaint.px4 import MISSION_COMPUTER_COMPID
-from sim_bridge import world
-from sim_bridge.battery import BatteryParams
 from sim_bridge.cli import parse_args
-from sim_bridge.crew import GroundCrew
-from sim_bridge.flight_log import FlightLog
-from sim_bridge.sensors import ImuNoise
-from sim_bridge.tracker_link import TrackerLink
-from sim_bridge.vehicle import CONTROL_DT_S, SimVehicle
-from sim_bridge.vo import VoParams
+from sim_bridge.vehicle import CONTROL_DT_S
+from sim_bridge.world_host import WorldHost
 
 FRAME_TICKS = 5  # 20 ms lockstep frame
 IDLE_RESEND_S = 0.5  # frame mark + heartbeat again while no mission computer answers yet
@@ -53,20 +46,11 @@ GREETING_S = 0.1  # lockstep, before the first frame: a heartbeat this often unt
 LOCKSTEP_RESEND_S = 0.01  # an overdue answer: the frame (or its answer) was lost, send the frame again
 
 
-class SimRunner:
+class SimRunner(WorldHost):
     def __init__(self, args: argparse.Namespace, session: zenoh.Session):
-        scenario = args.world
-        placement = world.Placement.from_section(scenario.placement)
-        self.args = args
-        battery = BatteryParams(capacity_mah=scenario.battery.capacity_mah)
-        vo_mode = args.localization == "vo"
-        wall = scenario.wall_geometry() if scenario.world.walls else None
-        self.vehicle = SimVehicle(placement, seed=args.seed, battery=battery, wall=wall, ground_truth_source=not vo_mode,
-                                  imu_noise=ImuNoise.from_section(scenario.imu), disturbances=scenario.disturbances)
         api_config = next(link for link in args.links if link.name == "api")
-        self.tracker = (TrackerLink(VoParams.from_section(scenario.vo), np.random.default_rng([args.seed, 1]),
-                                    api_config.signing_key) if vo_mode else None)
-        self.vehicle.battery.set_remaining(args.battery_start)
+        vo_mode = args.localization == "vo"
+        super().__init__(args, session, ground_truth_source=not vo_mode, tracker_signing_key=api_config.signing_key)
         tlog = None
         if args.tlog is not None:
             args.tlog.parent.mkdir(parents=True, exist_ok=True)
@@ -78,9 +62,6 @@ class SimRunner:
         self.api_state = self.node.link_state("api")
         self.gcs_state = self.node.link_state("gcs")
         self.api = self.api_state.link
-        self.crew = GroundCrew(self.vehicle, scenario.battery.swap_time_s, scenario.battery.placement_scatter_m, np.random.default_rng([args.seed, 2]),
-                               self.node.status_text)
-        self.flight_log = FlightLog(args.flight_log) if args.flight_log is not None else None
         self.viewer = None
         self._viewer_threads: list[threading.Thread] = []
         if args.viewer:
@@ -89,29 +70,20 @@ class SimRunner:
             self.viewer = mujoco.viewer.launch_passive(self.vehicle.model, self.vehicle.data)
             self._viewer_threads = [t for t in threading.enumerate() if t not in before]
         self._viewer_synced = 0.0
-        self.session = session
-        self.stop = False
         self._ack_ms = -1
         self._mission_computer_heard = False
         self._api_queue: collections.deque = collections.deque()
         self.free_running = False  # lockstep suspended: the mission computer stopped answering
         self.node.message_hooks.append(self._on_message)
-        session.declare_queryable(bus.paint_all_key(args.vehicle), self._on_paint_query)
+
+    def status_text(self, severity: int, text: str) -> None:
+        self.node.status_text(severity, text)
 
     def _on_message(self, link, msg) -> None:
         if link is self.api and msg.get_srcComponent() == MISSION_COMPUTER_COMPID:
             self._mission_computer_heard = True
             if msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
                 self._ack_ms = max(self._ack_ms, msg.time_boot_ms)
-
-    def _on_paint_query(self, query: zenoh.Query) -> None:
-        marks = [self._mark_payload(m) for m in list(self.vehicle.paint.marks)]
-        query.reply(bus.paint_all_key(self.args.vehicle), "[" + ",".join(bus.encode(m) for m in marks) + "]")
-
-    @staticmethod
-    def _mark_payload(mark) -> bus.PaintMark:
-        drone = None if mark.drone_rho is None else [float(v) for v in mark.drone_rho]
-        return bus.PaintMark(mark.mark, [float(v) for v in mark.pos_w], float(mark.time_s), mark.surface, drone)
 
     def frame(self) -> None:
         self.crew.step(self.node.commander.armed)
@@ -126,21 +98,8 @@ class SimRunner:
             self.node.tick()
             if not self.args.lockstep:
                 self.node.flush()  # interactive clients get telemetry at once
-            paint = self.vehicle.step(CONTROL_DT_S)
-            for mark in paint.opened:  # the truth at the first touch, for scoring
-                mark.drone_rho = self._truth_rho(self.vehicle.true_pose_w()[0])
-            for mark in paint.final:
-                self.session.put(bus.paint_mark_key(self.args.vehicle, mark.mark), bus.encode(self._mark_payload(mark)))
-        if self.flight_log is not None and self.flight_log.due(self.vehicle.time_s()):
-            position, r_w_flu = self.vehicle.true_pose_w()
-            commander = self.node.commander
-            self.flight_log.write(self.vehicle.time_s(), position, r_w_flu, self._truth_rho(position), self.node.pose,
-                                  self.vehicle.battery.remaining_fraction(), commander.armed, commander.mode.name)
-
-    def _truth_rho(self, position_w: np.ndarray) -> np.ndarray:
-        """Ground truth in the frame the mission computer works in (the tracker's, in vo)."""
-        return (self.tracker.vo.true_in_frame(position_w) if self.tracker is not None
-                else frames.wall_to_rho(position_w, self.vehicle.origin_w, self.vehicle.gamma_rad))
+            self.publish_paint(self.vehicle.step(CONTROL_DT_S))
+        self.log_flight(self.node.pose, self.node.commander.armed, self.node.commander.mode.name)
 
     def _dispatch_link(self, state: LinkState) -> None:
         for msg in state.link.receive():
@@ -271,6 +230,9 @@ class SimRunner:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv, __doc__)
+    if args.autopilot == "px4":
+        from sim_bridge import px4_host  # only here: the own autopilot's runs do not load it
+        return px4_host.main(args)
     try:
         check_free([Port("udp", link.local_port, f"vehicle {link.name} link") for link in args.links]
                    + [Port("tcp", args.zenoh_port, "simulator zenoh")], args.instance)
@@ -279,14 +241,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     with zenoh.open(bus.loopback_config(listen_port=args.zenoh_port)) as session:
         runner = SimRunner(args, session)
-        stop_on_signals(runner)
+        runner.install_signals()
         freeze_startup_heap()
         try:
             runner.run()
         finally:
             runner.node.close()
-            if runner.flight_log is not None:
-                runner.flight_log.close()
+            runner.close()
             if runner.viewer is not None:
                 runner.close_viewer()
     return 0

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from dotpaint import frames
 from dotpaint.scenario import ImuSection
 
 
@@ -68,3 +69,20 @@ def with_errors(accel_gyro_sum, samples, bias6, sigma6, noise6, out):
     plus the bias, plus sigma times the noise."""
     for k in range(6):
         out[k] = accel_gyro_sum[k] / samples + bias6[k] + sigma6[k] * noise6[k]
+
+
+# a consumer MEMS barometer (e.g. MS5611: ~0.012 hPa rms at its highest resolution, ~10 cm of height)
+BARO_NOISE_HPA = 0.012
+SEA_LEVEL_HPA = 1013.25
+
+
+class Barometer:
+    """ISA pressure at the vehicle's height plus seeded white noise: for PX4's estimator (real PX4 only)."""
+
+    def __init__(self, rng: np.random.Generator, noise_hpa: float = BARO_NOISE_HPA):
+        self._rng = rng
+        self.noise_hpa = noise_hpa
+
+    def pressure_hpa(self, height_m: float) -> float:
+        altitude_m = frames.DEFAULT_HOME_ALT_M + height_m
+        return SEA_LEVEL_HPA * (1.0 - altitude_m / 44330.0) ** 5.255 + self.noise_hpa * float(self._rng.normal())

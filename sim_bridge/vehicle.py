@@ -73,7 +73,7 @@ class SimVehicle:
         self._contact_force = np.zeros(6)
         self._clock_changed()
         self._imu = self._measure_imu(self._imu_flu, 1)
-        self._pose = self._true_pose()
+        self._pose = self.true_pose_ned()
 
     # -- clock -------------------------------------------------------------
     def time_s(self) -> float:
@@ -94,8 +94,8 @@ class SimVehicle:
             raise RuntimeError("ground truth is for scoring only: this vehicle localises with vision")
         return self._pose
 
-    def _true_pose(self) -> PoseSample:
-        """Ground truth in R_rho (the "GT" position source), as LOCAL_NED."""
+    def true_pose_ned(self) -> PoseSample:
+        """Ground truth in R_rho as LOCAL_NED: the "GT" position source, and real PX4's external vision and truth."""
         position, velocity, r = np.empty(3), np.empty(3), np.empty((3, 3))  # new ones: a sample is kept by readers
         _pose_ned(self._ned_from_w, self._position_w, self.origin_w, self._velocity_w, self._r_w_flu,
                   self._flu_to_frd_signs, position, velocity, r)
@@ -140,7 +140,7 @@ class SimVehicle:
         self.battery.drain(self._motors, dt_s)
         self._imu = self._measure_imu(imu_sum, nstep)
         if self.ground_truth_source:
-            self._pose = self._true_pose()
+            self._pose = self.true_pose_ned()
         return events
 
     def _pad_contact_w(self) -> tuple[np.ndarray | None, str, float]:
@@ -176,7 +176,7 @@ class SimVehicle:
         q[3:7] = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
         self.data.qvel[:] = 0.0
         mujoco.mj_forward(self.model, self.data)
-        self._pose = self._true_pose()
+        self._pose = self.true_pose_ned()
 
     def at_rest(self) -> bool:
         """Ground truth, for the simulated ground crew: lying still, wherever it came down and however (on its

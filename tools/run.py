@@ -43,7 +43,7 @@ from dotpaint.drawing import DrawingError, default_drawing_path, load_drawing
 from dotpaint.lifecycle import LAUNCHER_PID_ENV
 from dotpaint.mavlink_udp import PortInUse
 from dotpaint.ports import check_free, instance_ports
-from dotpaint.px4 import LinkPorts
+from dotpaint.px4 import LinkPorts, Px4NotFound, find_px4_dir
 from dotpaint.scenario import BUILTIN, ScenarioError, load_scenario
 from dotpaint.wall import PROJECTIONS
 from tools import replay, results, run_report
@@ -92,6 +92,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         "world goes on meanwhile) the first time the mission status shows PHASE")
     p.add_argument("--hostile", type=int, default=0, metavar="N",
                    help="fault: send N hostile MAVLink frames at every MAVLink port during the mission")
+    p.add_argument("--autopilot", default="own", choices=["own", "px4"],
+                   help="own: the project's autopilot, in lockstep with the mission computer (deterministic); px4: "
+                        "a real PX4 SITL (--px4-dir) in the MuJoCo world at --speed times real time")
+    p.add_argument("--px4-dir", help="PX4 SITL build folder for --autopilot px4 (default $DOTPAINT_PX4_DIR)")
+    p.add_argument("--speed", type=float, default=1.0,
+                   help="--autopilot px4: simulated seconds per wall-clock second (the mission computer runs on "
+                        "the wall clock)")
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--no-plots", action="store_true",
                    help="skip report.html, its figures and replay.mcap (about 2 s of CPU per run)")
@@ -191,6 +198,13 @@ def resolve_inputs(args: argparse.Namespace):
             raise InputError(f"--{option.replace('_', '-')} {getattr(args, option)}: must be within 0..1")
     if args.hostile < 0 or args.max_restarts < 0 or not args.timeout > 0:
         raise InputError("--hostile and --max-restarts must be >= 0, --timeout > 0")
+    if not args.speed > 0:
+        raise InputError(f"--speed {args.speed}: must be > 0")
+    if args.autopilot == "px4":
+        try:
+            args.px4_dir = str(find_px4_dir(args.px4_dir))
+        except Px4NotFound as exc:
+            raise InputError(str(exc)) from None
     try:
         faults = [PhaseFault.parse(spec) for spec in args.fault]
     except ValueError as exc:
@@ -238,7 +252,8 @@ def main(argv: list[str] | None = None) -> int:
     journal.unlink(missing_ok=True)  # a new run; a restarted mission computer resumes from it
     signing: list[str] = []
     sim_signing: list[str] = []
-    if not args.no_signing:
+    px4 = args.autopilot == "px4"
+    if not args.no_signing and not px4:  # PX4's signing needs its key set over MAVLink first: not done yet
         write_key(out / "signing.key")
         signing = ["--signing-key", str(out / "signing.key")]
         sim_signing = [*signing, "--signed-links", "gcs,api"]
@@ -248,16 +263,20 @@ def main(argv: list[str] | None = None) -> int:
         mission_port = free_udp_port()
         relay = LossyRelay(ports.api_remote, mission_port, args.api_loss, args.api_dup, args.seed)
         relay.start()
-    mission_cmd = ["mission", "--lockstep", "--estimator", args.estimator, "--localization", args.localization,
+    lockstep = [] if px4 else ["--lockstep"]  # real PX4 keeps its own lockstep with the world
+    mission_cmd = ["mission", *lockstep, "--estimator", args.estimator, "--localization", args.localization,
                    "--wall-model", world.wall.model, "--projection", args.projection,
                    "--url", f"udpin:127.0.0.1:{mission_port}", "--instance", str(args.instance),
-                   "--journal", str(journal), "--wait-listener", "10", *signing]
+                   "--journal", str(journal), "--wait-listener", "10", *signing,
+                   *(["--camera-url", f"udpin:127.0.0.1:{ports.camera}"] if px4 and args.localization == "vo" else [])]
+    autopilot = (["--autopilot", "px4", "--px4-dir", args.px4_dir, "--speed", str(args.speed)] if px4
+                 else ["--lockstep", "--tlog", str(out / "flight.tlog")])
     freeze = any(f.kind == "stop-mission" for f in faults)
     procs = {
-        "sim": spawn(["sim_bridge", "--lockstep", "--scenario", args.scenario, "--gamma", str(args.gamma),
+        "sim": spawn(["sim_bridge", *autopilot, "--scenario", args.scenario, "--gamma", str(args.gamma),
                       "--delta-x", str(args.delta_x), "--delta-y", str(args.delta_y), "--seed", str(args.seed),
                       "--instance", str(args.instance), "--state-dir", str(out / "vehicle"),
-                      "--tlog", str(out / "flight.tlog"), "--flight-log", str(out / "flight.csv"),
+                      "--flight-log", str(out / "flight.csv"),
                       "--localization", args.localization, *sim_signing, *(["--ideal"] if args.ideal else []),
                       *(["--lockstep-timeout", "0.5"] if freeze else []),
                       *(["--battery-capacity", str(args.battery_capacity)] if args.battery_capacity else []),
@@ -344,7 +363,8 @@ def main(argv: list[str] | None = None) -> int:
         "real_time_factor": sim_time_s / wall_time_s if wall_time_s > 0 else math.nan,
         "scenario": args.scenario, "gamma_deg": args.gamma, "seed": args.seed, "estimator": args.estimator,
         "localization": args.localization, "phase": state.status.phase, "message": state.status.message,
-        "sorties": state.status.sortie, "mission_restarts": restarts, "signed": not args.no_signing,
+        "sorties": state.status.sortie, "mission_restarts": restarts, "signed": bool(signing),
+        "autopilot": args.autopilot, "speed": args.speed if px4 else None,
         "faults": {"api_loss": args.api_loss, "api_dup": args.api_dup, "fault": args.fault, "hostile": args.hostile,
                    "relay": None if relay is None else {"passed": relay.passed, "dropped": relay.dropped,
                                                         "duplicated": relay.duplicated},
