@@ -309,7 +309,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     try:
         check_free([Port("udp", args.port, "mission computer MAVLink"),
-                    Port("tcp", args.zenoh_port, "mission computer zenoh")], args.instance)
+                    Port("tcp", args.zenoh_port, "mission computer zenoh"),
+                    *([Port("udp", args.camera[1], "mission computer camera input")] if args.camera else [])],
+                   args.instance)
     except PortInUse as exc:
         print(f"dotpaint mission: error: {exc}", file=sys.stderr)
         return 2

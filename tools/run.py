@@ -344,6 +344,9 @@ def main(argv: list[str] | None = None) -> int:
             relay.stop()
         recording.close()
         session.close()
+        if px4:  # PX4's own logs, one a sortie, beside the run's recordings
+            for k, ulog in enumerate(sorted((out / "vehicle" / "px4" / "rootfs" / "log").rglob("*.ulg")), 1):
+                os.replace(ulog, out / f"px4-{k}.ulg")
     if outcome is not None:
         print(f"\ndotpaint run: {outcome[1]}; logs in {out}", file=sys.stderr)
         if not snapshot or not paint or not snapshot[0].dots:
