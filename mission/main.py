@@ -214,6 +214,13 @@ class MissionComputer:
             self.link.send(odometry)
         self._send_setpoint(now_s, setpoint)  # last: in lockstep it closes the frame
 
+    def _stream_pose(self, now_s: float) -> None:
+        """Before the mission, on the wall clock: our pose still goes to the autopilot (vo), as a VIO companion
+        streams it, so that its estimator has converged by the time we ask it to arm (PX4 refuses before)."""
+        odometry = self.localization.odometry(now_s) if self.localization is not None else None
+        if odometry is not None:
+            self.link.send(odometry)
+
     def _send_setpoint(self, now_s: float, sp: Setpoint) -> None:
         yaw = frames.psi_to_ned_yaw(sp.psi_rad) if math.isfinite(sp.psi_rad) else math.nan
         if sp.position_rho_m is None and sp.velocity_rho_mps is None:
@@ -252,9 +259,12 @@ class MissionComputer:
             self.receiver.poll()
             if not self.mission.running:
                 self._idle_heartbeat()  # no frame answered: simulated time stands still
-            elif not self.args.lockstep and time.monotonic() >= next_tick:
+            if not self.args.lockstep and time.monotonic() >= next_tick:
                 next_tick += TICK_S
-                self.tick(self.vehicle.time_s)
+                if self.mission.running:
+                    self.tick(self.vehicle.time_s)
+                else:
+                    self._stream_pose(self.vehicle.time_s)
             self._repeat_status()
         return 0 if self.mission.phase.name == "COMPLETE" or not self.args.exit_when_done else 1
 

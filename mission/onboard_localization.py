@@ -49,9 +49,10 @@ class OnboardLocalization:
             return None
         var = loc.position_sigma_m() ** 2
         return _ODOMETRY(
-            # the velocity is in the pose's frame (child LOCAL_FRD): BODY_FRD, as this said until real PX4 flew
-            # it, makes PX4 rotate it by the attitude
-            int(round(now_s * 1e6)), mavlink.MAV_FRAME_LOCAL_FRD, mavlink.MAV_FRAME_LOCAL_FRD,
+            # LOCAL_NED (the sortie's tracker frame, north = its heading) for pose and velocity: real PX4 showed
+            # that LOCAL_FRD never aligns its EKF2's yaw without another heading source (arming refused), and a
+            # BODY_FRD velocity is rotated by the attitude
+            int(round(now_s * 1e6)), mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_NED,
             *map(float, loc.position_ned), frames.quat_wxyz_of_yaw(self._yaw_ned), *map(float, loc.velocity_ned),
             math.nan, math.nan, math.nan, [var] + [0.0] * 20, [math.nan] + [0.0] * 20, loc.reset_counter,
             mavlink.MAV_ESTIMATOR_TYPE_VIO, 100)

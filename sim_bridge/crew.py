@@ -32,6 +32,7 @@ class GroundCrew:
         self.rng = rng
         self.status_text = status_text
         self._watch: tuple[float, np.ndarray, np.ndarray] | None = None  # since when, and the pose then
+        self.swaps = 0
 
     def step(self, armed: bool) -> None:
         v = self.vehicle
@@ -51,6 +52,7 @@ class GroundCrew:
         if np.linalg.norm(position_w - position0_w) >= STILL_DRIFT_M or cos_turn <= math.cos(STILL_TURN_RAD):
             return  # still moving: watch again
         v.battery.swap()
+        self.swaps += 1
         sigma = self.placement_scatter_m
         dx, dy = self.rng.normal(0.0, sigma, 2)
         v.place_on_pad(dx, dy, math.radians(self.rng.normal(0.0, sigma * 50.0)))

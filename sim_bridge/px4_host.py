@@ -60,6 +60,7 @@ class Px4Host(WorldHost):
         self.camera_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM) if self.tracker is not None else None
         self.px4 = Px4Process(args.px4_dir, args.state_dir / "px4", args.instance, self.ports, args.speed, px4_params(args))
         self._step = 0
+        self._swaps_tracked = -1  # the first step starts the tracker
 
     @property
     def armed(self) -> bool:
@@ -101,7 +102,11 @@ class Px4Host(WorldHost):
                 "BAT_LOW_THR": 0.15, "BAT_CRIT_THR": 0.07, "BAT_EMERGEN_THR": 0.05})
             self.battery_sock.sendto(msg.pack(self.battery_mav), ("127.0.0.1", self.ports.peripheral_local))
         if self.tracker is not None:
-            for msg in self.tracker.step(v, self.link.armed):
+            # tracking from the pad on, re-initialised after each battery swap: PX4 arms only with a position
+            # (the own autopilot's tracker starts at arming), the step after a swap is its rising edge
+            tracking = self.crew.swaps == self._swaps_tracked
+            self._swaps_tracked = self.crew.swaps
+            for msg in self.tracker.step(v, tracking):
                 self.camera_sock.sendto(pack_message(self.tracker.mav, msg), ("127.0.0.1", self.ports.camera))
         self._sent_us = time_us
 
