@@ -230,15 +230,19 @@ class SimRunner(WorldHost):
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv, __doc__)
+    px4_host = None
     if args.autopilot == "px4":
         from sim_bridge import px4_host  # only here: the own autopilot's runs do not load it
-        return px4_host.main(args)
+        ports = px4_host.ports_bound(args)
+    else:
+        ports = [Port("udp", link.local_port, f"vehicle {link.name} link") for link in args.links]
     try:
-        check_free([Port("udp", link.local_port, f"vehicle {link.name} link") for link in args.links]
-                   + [Port("tcp", args.zenoh_port, "simulator zenoh")], args.instance)
+        check_free(ports + [Port("tcp", args.zenoh_port, "simulator zenoh")], args.instance)
     except PortInUse as exc:
         print(f"dotpaint sim: error: {exc}", file=sys.stderr)
         return 2
+    if px4_host is not None:
+        return px4_host.main(args)
     with zenoh.open(bus.loopback_config(listen_port=args.zenoh_port)) as session:
         runner = SimRunner(args, session)
         runner.install_signals()

@@ -26,8 +26,8 @@ import zenoh
 
 from autopilot import telemetry
 from dotpaint import bus, frames
-from dotpaint.mavlink_udp import PortInUse, new_parser, pack_message
-from dotpaint.ports import Port, check_free
+from dotpaint.mavlink_udp import new_parser, pack_message
+from dotpaint.ports import Port
 from dotpaint.px4 import AUTOPILOT_SYSID, LinkPorts
 from sim_bridge.px4_link import Px4Gone, Px4SimulatorLink, mavlink
 from sim_bridge.px4_process import Px4Process
@@ -157,17 +157,18 @@ def _vision_odometry(mav, time_us: int, pose):
         mavlink.MAV_ESTIMATOR_TYPE_VISION, 100)
 
 
-def main(args: argparse.Namespace) -> int:
+def ports_bound(args: argparse.Namespace) -> list[Port]:
+    """What this world and its PX4 bind (PX4's own UDP ports too: a PX4 of another run on this instance would
+    take our world's place)."""
     ports = LinkPorts.for_instance(args.instance)
-    try:  # PX4's own UDP ports too: a PX4 of another run on this instance would take our world's place
-        check_free([Port("tcp", ports.px4_simulator, "PX4 simulator interface"),
-                    Port("udp", ports.peripheral_remote, "simulated peripherals"),
-                    Port("udp", ports.gcs_local, "PX4 GCS link"), Port("udp", ports.api_local, "PX4 API link"),
-                    Port("udp", ports.peripheral_local, "PX4 peripheral link"),
-                    Port("tcp", args.zenoh_port, "simulator zenoh")], args.instance)
-    except PortInUse as exc:
-        print(f"dotpaint sim: error: {exc}", file=sys.stderr)
-        return 2
+    return [Port("tcp", ports.px4_simulator, "PX4 simulator interface"),
+            Port("udp", ports.peripheral_remote, "simulated peripherals"),
+            Port("udp", ports.gcs_local, "PX4 GCS link"), Port("udp", ports.api_local, "PX4 API link"),
+            Port("udp", ports.peripheral_local, "PX4 peripheral link")]
+
+
+def main(args: argparse.Namespace) -> int:
+    """After :func:`ports_bound` were found free (sim_bridge.main)."""
     with zenoh.open(bus.loopback_config(listen_port=args.zenoh_port)) as session:
         host = Px4Host(args, session)
         host.install_signals()
