@@ -141,7 +141,10 @@ class AutopilotNode:
         if msg.get_type() == "ODOMETRY":
             if msg.frame_id not in (mavlink.MAV_FRAME_LOCAL_FRD, mavlink.MAV_FRAME_LOCAL_NED):
                 return
-            self.vision.on_vision(now_s, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz), frames.yaw_of_quat_wxyz(msg.q))
+            velocity = (msg.vx, msg.vy, msg.vz)
+            if msg.child_frame_id == mavlink.MAV_FRAME_BODY_FRD and all(map(math.isfinite, velocity)):
+                velocity = tuple(frames.quat_wxyz_to_rotmat(np.array(msg.q)) @ np.array(velocity))  # as PX4 does
+            self.vision.on_vision(now_s, (msg.x, msg.y, msg.z), velocity, frames.yaw_of_quat_wxyz(msg.q))
         else:
             self.vision.on_vision(now_s, (msg.x, msg.y, msg.z), (math.nan,) * 3, msg.yaw)
 

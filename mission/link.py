@@ -11,7 +11,10 @@ from __future__ import annotations
 
 import contextlib
 import os
+import select
+import termios
 import time
+import tty
 from collections.abc import Iterator
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -118,3 +121,73 @@ class CameraLink:
 
     def close(self) -> None:
         self.sock.close()
+
+
+SERIAL_WRITE_TIMEOUT_S = 0.5  # a wire that takes no bytes for this long drops the rest of a write (UART semantics)
+
+
+class SerialVehicleLink(VehicleLink):
+    """The flight controller on a serial line (``--url serial:DEVICE:BAUD``), as a companion computer wires a
+    PX4 TELEM port: a byte stream, so frames are cut by pymavlink's stream parser (which verifies signatures
+    with the same key) instead of one datagram at a time.  The wire is the peer: nobody else is on it."""
+
+    def __init__(self, device: str, baud: int, target_system: int = AUTOPILOT_SYSID,
+                 signing_key: bytes | None = None):
+        self.fd = open_serial(device, baud)
+        self.mav = new_parser(AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID)
+        if signing_key is not None:
+            enable_signing(self.mav, signing_key)
+        self.target_system = target_system
+        self.peer = device  # :meth:`send` answers only a known peer: on a wire it is known from the start
+        self.last_heard_s = -1.0
+        self.ignored = 0
+        self._datagram = None
+
+    def receive(self) -> list[mavlink.MAVLink_message]:
+        chunks = []
+        while True:
+            try:
+                data = os.read(self.fd, 65536)
+            except BlockingIOError:
+                break
+            if not data:
+                break
+            chunks.append(data)
+        if not chunks:
+            return []
+        messages = [m for m in (self.mav.parse_buffer(b"".join(chunks)) or []) if m.get_type() != "BAD_DATA"]
+        if any(self.from_autopilot(m) for m in messages):
+            self.last_heard_s = time.monotonic()
+        return messages
+
+    def _send_bytes(self, data: bytes) -> None:
+        view = memoryview(data)
+        while view:
+            try:
+                view = view[os.write(self.fd, view):]
+            except BlockingIOError:
+                if not select.select([], [self.fd], [], SERIAL_WRITE_TIMEOUT_S)[1]:
+                    return
+
+    def fileno(self) -> int:
+        return self.fd
+
+    def close(self) -> None:
+        os.close(self.fd)
+
+
+def open_serial(device: str, baud: int) -> int:
+    """``device`` raw (8N1, no echo, no flow control) at ``baud``, non-blocking; OSError names the device."""
+    speed = getattr(termios, f"B{baud}", None)
+    if speed is None:
+        raise OSError(f"serial {device}: {baud} baud is not a standard rate here")
+    try:
+        fd = os.open(device, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+    except OSError as exc:
+        raise OSError(f"serial {device}: {exc.strerror}") from None
+    tty.setraw(fd)
+    attrs = termios.tcgetattr(fd)
+    attrs[4] = attrs[5] = speed  # ispeed, ospeed
+    attrs[2] = (attrs[2] & ~termios.CRTSCTS) | termios.CLOCAL | termios.CREAD
+    termios.tcsetattr(fd, termios.TCSANOW, attrs)
+    return fd

@@ -34,7 +34,7 @@ from dotpaint.scenario import WALL_MODELS
 from mission.estimator_choice import ESTIMATORS, make_estimator
 from mission.estimators import RigidEstimate
 from mission.journal import Journal
-from mission.link import CameraLink, VehicleLink, mavlink
+from mission.link import CameraLink, SerialVehicleLink, VehicleLink, mavlink
 from mission.painter import PaintMission
 from mission.painter_types import PainterConfig, Setpoint, painter_config
 from mission.plan import build_plan
@@ -55,7 +55,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="dotpaint mission", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--instance", type=int, default=0, help="vehicle instance N: MAVLink port 14540 + N, zenoh 7447 + 10 N")
-    p.add_argument("--url", help="where to listen for the autopilot, udpin:HOST:PORT (default udpin:127.0.0.1:14540 + N)")
+    p.add_argument("--url", help="the autopilot: udpin:HOST:PORT (default udpin:127.0.0.1:14540 + N, PX4 SITL's API link, "
+                                 "or a router's) or serial:DEVICE:BAUD (a flight controller's TELEM port)")
     p.add_argument("--camera-url", help="where the tracker (camera) sends its ODOMETRY, udpin:HOST:PORT, when it "
                                         "is not routed through the autopilot's link (a camera on the companion "
                                         "computer, as with a real PX4)")
@@ -96,9 +97,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args.url = args.url or f"udpin:127.0.0.1:{ports.api_remote}"
     scheme, _, address = args.url.partition(":")
     host, _, port = address.rpartition(":")
-    if scheme != "udpin" or not host or not port.isdigit() or not 0 < int(port) < 65536:
-        p.error(f"--url {args.url!r}: expected udpin:HOST:PORT")
-    args.host, args.port = host, int(port)
+    if scheme not in ("udpin", "serial") or not host or not port.isdigit() or not 0 < int(port) < 10_000_000:
+        p.error(f"--url {args.url!r}: expected udpin:HOST:PORT or serial:DEVICE:BAUD")
+    if scheme == "udpin" and int(port) > 65535:
+        p.error(f"--url {args.url!r}: port {port} outside 1..65535")
+    args.serial = scheme == "serial"
+    args.host, args.port = host, int(port)  # serial: the device and its baud rate
     args.camera = None
     if args.camera_url:
         scheme, _, address = args.camera_url.partition(":")
@@ -120,7 +124,8 @@ class MissionComputer:
             from mission.onboard_localization import OnboardLocalization
             self.localization = OnboardLocalization()
         key = read_key_file(args.signing_key) if args.signing_key else None
-        self.link = VehicleLink(args.port, args.target_system, key, args.host)
+        self.link = (SerialVehicleLink(args.host, args.port, args.target_system, key) if args.serial
+                     else VehicleLink(args.port, args.target_system, key, args.host))
         self.camera = CameraLink(*args.camera) if args.camera is not None else None
         self.vehicle = VehicleState(use_local_position=args.localization == "gt")
         self.publisher = StatePublisher(session, args.vehicle)
@@ -318,7 +323,7 @@ class MissionComputer:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     try:
-        check_free([Port("udp", args.port, "mission computer MAVLink"),
+        check_free([*([] if args.serial else [Port("udp", args.port, "mission computer MAVLink")]),
                     Port("tcp", args.zenoh_port, "mission computer zenoh"),
                     *([Port("udp", args.camera[1], "mission computer camera input")] if args.camera else [])],
                    args.instance)

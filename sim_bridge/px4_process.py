@@ -25,11 +25,15 @@ STOP_GRACE_S = 5.0
 _ALIAS = re.compile(r"^alias ([a-z0-9_]+)=", re.MULTILINE)
 
 
-def px4_environment(ports: LinkPorts, speed_factor: float) -> dict[str, str]:
+SIH_MODEL = "sihsim_quadx"  # PX4's own physics (no world): for testing clients against PX4 alone
+
+
+def px4_environment(ports: LinkPorts, speed_factor: float, model: str = AIRFRAME_MODEL) -> dict[str, str]:
     """What the overlay's start-up scripts read: the airframe, every port, the speed (PX4 scales its link-loss
     timeouts by it, rcS)."""
     return {
-        "PX4_SIM_MODEL": AIRFRAME_MODEL,
+        "PX4_SIM_MODEL": model,
+        **({"PX4_SIMULATOR": "sihsim"} if model == SIH_MODEL else {}),
         "PX4_SIM_SPEED_FACTOR": f"{speed_factor:g}",
         "DOTPAINT_PX4_SIM_PORT": str(ports.px4_simulator),
         "DOTPAINT_GCS_LOCAL": str(ports.gcs_local), "DOTPAINT_GCS_REMOTE": str(ports.gcs_remote),
@@ -43,8 +47,9 @@ class Px4Process:
     """``px4 -i N`` in ``work_dir``; :meth:`stop` ends it (SIGTERM, then SIGKILL)."""
 
     def __init__(self, px4_dir: Path, work_dir: Path, instance: int, ports: LinkPorts, speed_factor: float,
-                 params: dict[str, float]):
-        """``params``: set after the airframe's defaults (PX4's PX4_PARAM_<name> environment, rcS)."""
+                 params: dict[str, float], model: str = AIRFRAME_MODEL):
+        """``params``: set after the airframe's defaults (PX4's PX4_PARAM_<name> environment, rcS); ``model``:
+        the airframe (:data:`SIH_MODEL`: PX4's own physics, no simulator connection)."""
         work_dir = work_dir.resolve()  # PX4 changes into rootfs/ before it reads etc/
         self.work_dir = work_dir
         romfs, bin_dir, rootfs = work_dir / "etc", work_dir / "bin", work_dir / "rootfs"
@@ -54,7 +59,7 @@ class Px4Process:
         shutil.copytree(OVERLAY_DIR, romfs, dirs_exist_ok=True)
         _module_links(px4_dir / "bin", bin_dir)
         rootfs.mkdir(parents=True, exist_ok=True)
-        env = {**os.environ, **px4_environment(ports, speed_factor),
+        env = {**os.environ, **px4_environment(ports, speed_factor, model),
                **{f"PX4_PARAM_{name}": f"{value:g}" for name, value in params.items()},
                "PATH": f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}"}
         self.log_path = work_dir / "px4.log"

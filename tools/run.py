@@ -83,6 +83,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--battery-capacity", type=float,
                    help="pack capacity, mAh (default: the scenario's, 1000: ~8 min sorties as the paper's)")
     p.add_argument("--swap-time", type=float, help="battery swap time on the pad, simulated s (default: the scenario's)")
+    p.add_argument("--return-battery", type=float,
+                   help="the mission computer's reserve: home for a fresh pack before a dot would take the charge "
+                        "below this (0..1; default the mission computer's); below the autopilot's battery "
+                        "thresholds, the autopilot's failsafe brings it home instead")
     p.add_argument("--max-restarts", type=int, default=3, help="restart a dead mission computer this often")
     p.add_argument("--no-signing", action="store_true", help="unsigned MAVLink links (default: a fresh key per run)")
     p.add_argument("--api-loss", type=float, default=0.0, help="fault: drop this fraction of API-link datagrams")
@@ -198,6 +202,8 @@ def resolve_inputs(args: argparse.Namespace):
             raise InputError(f"--{option.replace('_', '-')} {getattr(args, option)}: must be within 0..1")
     if args.hostile < 0 or args.max_restarts < 0 or not args.timeout > 0:
         raise InputError("--hostile and --max-restarts must be >= 0, --timeout > 0")
+    if args.return_battery is not None and not 0.0 <= args.return_battery < 1.0:
+        raise InputError(f"--return-battery {args.return_battery}: must be within 0..1")
     if not args.speed > 0:
         raise InputError(f"--speed {args.speed}: must be > 0")
     if args.autopilot == "px4":
@@ -268,6 +274,7 @@ def main(argv: list[str] | None = None) -> int:
                    "--wall-model", world.wall.model, "--projection", args.projection,
                    "--url", f"udpin:127.0.0.1:{mission_port}", "--instance", str(args.instance),
                    "--journal", str(journal), "--wait-listener", "10", *signing,
+                   *(["--return-battery", str(args.return_battery)] if args.return_battery is not None else []),
                    *(["--camera-url", f"udpin:127.0.0.1:{ports.camera}"] if px4 and args.localization == "vo" else [])]
     autopilot = (["--autopilot", "px4", "--px4-dir", args.px4_dir, "--speed", str(args.speed)] if px4
                  else ["--lockstep", "--tlog", str(out / "flight.tlog")])
