@@ -107,8 +107,8 @@ class WallModel:
     time_s: float
 
 
-class MissionPhase(enum.Enum):
-    """What the mission computer is doing: :attr:`MissionStatus.phase` holds its value."""
+class MissionPhase(enum.StrEnum):
+    """What the mission computer is doing (:attr:`MissionStatus.phase`; on the wire, its value)."""
 
     WAIT_DRAWING = "waiting_drawing"
     READY = "ready"
@@ -129,7 +129,7 @@ class MissionPhase(enum.Enum):
 
 @dataclass
 class MissionStatus:
-    phase: str  # a MissionPhase value
+    phase: MissionPhase
     dots_planned: int
     dots_painted: int
     current_dot: int | None
@@ -137,6 +137,13 @@ class MissionStatus:
     message: str = ""
     sortie: int = 0  # take-offs so far (battery sorties)
     battery_fraction: float | None = None  # the autopilot's BATTERY_STATUS, once one arrived
+
+    def __post_init__(self):
+        self.phase = MissionPhase(self.phase)  # from JSON: its value
+
+    @property
+    def final(self) -> bool:
+        return self.phase in (MissionPhase.COMPLETE, MissionPhase.FAILED)
 
 
 @dataclass

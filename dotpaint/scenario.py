@@ -8,14 +8,15 @@ the file, section and key named.
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass, replace
+import json
+from dataclasses import dataclass, fields, replace
 from importlib import resources
 from pathlib import Path
 
+from dotpaint.choices import WallModel, values
 from dotpaint.wall import PROJECTIONS, WallGeometry
 
 BUILTIN = ("flat", "open", "wall3-m10-0-p10", "wall3-m15-0-p15", "wall3-p10-0-p10", "wall3-m10-0-m10")
-WALL_MODELS = ("flat", "segments")
 
 
 class ScenarioError(ValueError):
@@ -128,7 +129,7 @@ def _check_value(path: Path, section: str, key: str, value, expected: type):
         value = [float(v) for v in value]
     if section == "disturbances" and expected is float and value < 0:
         raise ScenarioError(f"{path}: [{section}] {key}: must be >= 0, got {value!r}")
-    choices = {("wall", "model"): WALL_MODELS, ("wall", "projection"): PROJECTIONS}.get((section, key))
+    choices = {("wall", "model"): values(WallModel), ("wall", "projection"): PROJECTIONS}.get((section, key))
     if choices is not None and value not in choices:
         raise ScenarioError(f"{path}: [{section}] {key}: {value!r} is not one of {', '.join(choices)}")
     return value
@@ -170,3 +171,24 @@ def load_scenario(spec: str) -> Scenario:
 
 def _typed(name: str, source: str, values: dict) -> Scenario:
     return Scenario(name, source, **{section: cls(**values[section]) for section, cls in SECTIONS.items()})
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)  # the shortest text that reads back as the same float
+    if isinstance(value, str):
+        return json.dumps(value)
+    return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+
+
+def scenario_toml(scenario: Scenario) -> str:
+    """The whole scenario as a file :func:`load_scenario` reads back to equal values: what ``dotpaint run``
+    hands every process, so that none resolves the options again."""
+    lines = [f"# dotpaint scenario {scenario.name}: every value resolved (from {scenario.source} and the run's options)"]
+    for section, cls in SECTIONS.items():
+        lines.append(f"\n[{section}]")
+        values = getattr(scenario, section)
+        lines += [f"{f.name} = {_toml_value(getattr(values, f.name))}" for f in fields(cls)]
+    return "\n".join(lines) + "\n"

@@ -20,6 +20,7 @@ from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from dotpaint.choices import ActionName
 from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID, Px4Mode
 from mission.vehicle_state import LANDED_IN_AIR, LANDED_ON_GROUND, VehicleState
 
@@ -38,7 +39,7 @@ class Outcome(enum.Enum):
 
 @dataclass
 class Action:
-    name: str
+    name: str  # an ActionName, or a description (stream rates)
     command: int
     params: tuple[float, ...]
     goal: Goal | None  # None: done on any acknowledgement (best effort, e.g. stream rates)
@@ -83,24 +84,24 @@ class VehicleActions:
 
     # -- the actions the painter uses ------------------------------------------
     def arm(self, now_s: float) -> None:
-        self._start(now_s, "arming", mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), armed)
+        self._start(now_s, ActionName.ARM, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), armed)
 
     def takeoff(self, now_s: float) -> None:
-        self._start(now_s, "takeoff", mavlink.MAV_CMD_NAV_TAKEOFF, (math.nan,) * 7, taking_off)
+        self._start(now_s, ActionName.TAKEOFF, mavlink.MAV_CMD_NAV_TAKEOFF, (math.nan,) * 7, taking_off)
 
     def offboard(self, now_s: float) -> None:
         main, sub = Px4Mode.OFFBOARD.value
-        self._start(now_s, "offboard", mavlink.MAV_CMD_DO_SET_MODE, (1 | 128, main, sub), in_offboard)
+        self._start(now_s, ActionName.OFFBOARD, mavlink.MAV_CMD_DO_SET_MODE, (1 | 128, main, sub), in_offboard)
 
     def return_home(self, now_s: float) -> None:
-        self._start(now_s, "return to launch", mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, (), returning)
+        self._start(now_s, ActionName.RETURN, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, (), returning)
 
     def set_interval(self, now_s: float, msg_id: int, interval_us: int) -> None:
         self._start(now_s, f"message interval {msg_id}", mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
                     (msg_id, interval_us), None)
 
     # -- state -----------------------------------------------------------------
-    def outcome(self, name: str) -> Outcome | None:
+    def outcome(self, name: ActionName) -> Outcome | None:
         """The fate of the current action if it is ``name``, else None."""
         return self.current.outcome if self.current is not None and self.current.name == name else None
 

@@ -2,21 +2,21 @@
 from __future__ import annotations
 
 from dotpaint.airframe import PAD_REACH_M
-from dotpaint.scenario import WALL_MODELS
+from dotpaint.choices import Estimator, WallModel, values
 from mission.segments_best import BestSegmentsEstimator
 from mission.segments_paper import PaperSegmentsEstimator
 from mission.estimators import NoEstimator, PaperEstimator, RigidEstimate, WallEstimator, WallPlaneEstimator
 
-ESTIMATORS = ("none", "paper", "best")
+
 
 
 def make_estimator(name: str, initial: RigidEstimate, wall_model: str = "flat", projection: str = "viewer",
                    pad_reach_m: float = PAD_REACH_M, contact_sigma_m: float = 0.002) -> WallEstimator:
     """``wall_model`` is what the operator knows: a flat wall (section 4) or several flat
     segments of unknown angles (section 5, :mod:`mission.segments`)."""
-    if name not in ESTIMATORS or wall_model not in WALL_MODELS:
-        raise ValueError(f"unknown estimator '{name}' or wall model '{wall_model}', choose from {ESTIMATORS} "
-                         f"and {WALL_MODELS}")
+    if name not in values(Estimator) or wall_model not in values(WallModel):
+        raise ValueError(f"unknown estimator '{name}' or wall model '{wall_model}', choose from "
+                         f"{values(Estimator)} and {values(WallModel)}")
     if name == "none":
         return NoEstimator(initial)
     if wall_model == "flat":

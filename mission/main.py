@@ -30,8 +30,8 @@ from dotpaint.px4 import (AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID, TYPE_MASK_PO
 from mission.actions import VehicleActions
 from mission.drawing_upload import DrawingReceiver
 from dotpaint.wall import PROJECTIONS
-from dotpaint.scenario import WALL_MODELS
-from mission.estimator_choice import ESTIMATORS, make_estimator
+from dotpaint.choices import Estimator, Localization, WallModel, values
+from mission.estimator_choice import make_estimator
 from mission.estimators import RigidEstimate
 from mission.journal import Journal
 from mission.link import CameraLink, SerialVehicleLink, VehicleLink, mavlink
@@ -62,8 +62,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                                         "computer, as with a real PX4)")
     p.add_argument("--target-system", type=int, default=AUTOPILOT_SYSID, help="the autopilot's MAVLink system id")
     p.add_argument("--signing-key", type=Path, help="MAVLink 2 signing key file: sign everything, accept only signed")
-    p.add_argument("--estimator", default="paper", choices=ESTIMATORS)
-    p.add_argument("--wall-model", default="flat", choices=WALL_MODELS,
+    p.add_argument("--estimator", default="paper", choices=values(Estimator))
+    p.add_argument("--wall-model", default="flat", choices=values(WallModel),
                    help="what the operator knows: a flat wall, or flat segments of unknown number and angles")
     p.add_argument("--projection", default="viewer", choices=PROJECTIONS,
                    help="desired dot positions on a segmented wall: viewer (paper eq. 15) or fresco (unrolled)")
@@ -74,7 +74,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--standoff", type=float, default=PainterConfig.standoff_m, help="Delta, m")
     p.add_argument("--approach-speed", type=float, default=PainterConfig.approach_speed_mps, help="m/s")
     p.add_argument("--lockstep", action="store_true", help="tick on the simulator's frame marks")
-    p.add_argument("--localization", default="gt", choices=["gt", "vo"],
+    p.add_argument("--localization", default=Localization.GT, type=Localization, choices=list(Localization),
                    help="gt: fly on the autopilot's LOCAL_POSITION_NED; vo: fuse HIGHRES_IMU and the tracker's "
                         "ODOMETRY (compid 197) in our EKF and send the result to the autopilot as ODOMETRY")
     p.add_argument("--journal", type=Path, help="durable mission state (JSON lines); resumed from if it exists")

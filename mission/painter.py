@@ -364,5 +364,5 @@ class PaintMission(SortieLifecycle):
         painted = sum(1 for s in self.states if s.painted)
         current = self.current if self.phase in (MissionPhase.GOTO, MissionPhase.APPROACH, MissionPhase.RETREAT) else None
         battery = self.vehicle.battery_fraction if self.vehicle.battery_seen else None
-        self.publisher.mission_status(bus.MissionStatus(self.phase.value, len(self.plan), painted, current, now_s,
+        self.publisher.mission_status(bus.MissionStatus(self.phase, len(self.plan), painted, current, now_s,
                                                         self.message, self.sortie, battery))

@@ -17,7 +17,7 @@ class StatePublisher:
         self.dots: dict[int, bus.DotState] = {}
         self.estimate: bus.WallEstimate | None = None
         self.wall_model: bus.WallModel | None = None
-        self.status = bus.MissionStatus("waiting_drawing", 0, 0, None, 0.0)
+        self.status = bus.MissionStatus(bus.MissionPhase.WAIT_DRAWING, 0, 0, None, 0.0)
         self._queryable = session.declare_queryable(bus.mission_state_key(vehicle), self._on_query)
         self._status_publisher = session.declare_publisher(bus.status_key(vehicle))
 

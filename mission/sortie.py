@@ -8,6 +8,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from dotpaint.bus import MissionPhase
+from dotpaint.choices import ActionName
 from dotpaint.px4 import Px4Mode
 from mission.actions import Outcome
 from mission.vehicle_state import LANDED_IN_AIR, LANDED_ON_GROUND
@@ -57,7 +58,7 @@ class SortieLifecycle:
         self.actions.arm(now_s)
 
     def _tick_arm(self, now_s: float) -> None:
-        outcome = self.actions.outcome("arming")
+        outcome = self.actions.outcome(ActionName.ARM)
         if outcome == Outcome.DONE:
             self._take_off(now_s)
         elif outcome is not None and outcome != Outcome.PENDING:
@@ -77,7 +78,7 @@ class SortieLifecycle:
         self.actions.takeoff(now_s)
 
     def _tick_takeoff(self, now_s: float) -> None:
-        outcome = self.actions.outcome("takeoff")
+        outcome = self.actions.outcome(ActionName.TAKEOFF)
         v = self.vehicle
         if outcome in (Outcome.REFUSED, Outcome.NO_ANSWER):
             self.fail(now_s, self.actions.current.describe())
@@ -96,7 +97,7 @@ class SortieLifecycle:
         self._enter(MissionPhase.OFFBOARD, now_s)
 
     def _tick_offboard(self, now_s: float) -> None:
-        outcome = self.actions.outcome("offboard")
+        outcome = self.actions.outcome(ActionName.OFFBOARD)
         if outcome is None:
             if now_s - self._since_s > 0.3:  # setpoints must stream before the switch
                 self.actions.offboard(now_s)
@@ -140,7 +141,7 @@ class SortieLifecycle:
 
     def _tick_sortie_end(self, now_s: float) -> None:
         v = self.vehicle
-        if self.actions.outcome("return to launch") in (Outcome.REFUSED, Outcome.NO_ANSWER):
+        if self.actions.outcome(ActionName.RETURN) in (Outcome.REFUSED, Outcome.NO_ANSWER):
             self.fail(now_s, self.actions.current.describe())
         elif not v.armed and v.landed_state == LANDED_ON_GROUND and now_s - self._since_s > 1.0:
             self._enter(MissionPhase.SWAP, now_s)
@@ -171,7 +172,7 @@ class SortieLifecycle:
 
     def _tick_return(self, now_s: float) -> None:
         v = self.vehicle
-        if self.actions.outcome("return to launch") in (Outcome.REFUSED, Outcome.NO_ANSWER):
+        if self.actions.outcome(ActionName.RETURN) in (Outcome.REFUSED, Outcome.NO_ANSWER):
             self.fail(now_s, self.actions.current.describe())
         elif not v.armed and v.landed_state == LANDED_ON_GROUND:
             self._enter(MissionPhase.COMPLETE, now_s)

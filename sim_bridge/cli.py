@@ -9,6 +9,7 @@ from autopilot.link import LinkConfig
 from autopilot.node import default_links
 from autopilot.streams import GCS_STREAMS_HZ
 from dotpaint import bus
+from dotpaint.choices import Autopilot, Localization
 from dotpaint.mavlink_udp import read_key_file
 from dotpaint.px4 import PX4_DIR_ENV, LinkPorts, Px4NotFound, find_px4_dir
 from dotpaint.scenario import BUILTIN, ScenarioError, load_scenario
@@ -26,7 +27,7 @@ def parse_args(argv: list[str] | None = None, description: str = "") -> argparse
     p.add_argument("--ideal", action="store_true",
                    help="the ideal world: every disturbance of the scenario's [disturbances] off (exact numbers)")
     p.add_argument("--instance", type=int, default=0, help="PX4 SITL instance: every port + N")
-    p.add_argument("--autopilot", default="own", choices=["own", "px4"],
+    p.add_argument("--autopilot", default=Autopilot.OWN, type=Autopilot, choices=list(Autopilot),
                    help="own: the project's PX4-like autopilot in this process; px4: a real PX4 SITL (--px4-dir) "
                         "flies the vehicle through its simulator interface, at --speed times real time")
     p.add_argument("--px4-dir", help=f"PX4 SITL build folder (bin/px4, etc/) for --autopilot px4 "
@@ -49,7 +50,7 @@ def parse_args(argv: list[str] | None = None, description: str = "") -> argparse
     p.add_argument("--flight-log", type=Path, help="CSV: true pose, the autopilot's position, battery, mode (10 Hz)")
     p.add_argument("--battery-capacity", type=float, help="pack capacity, mAh (overrides the scenario)")
     p.add_argument("--battery-start", type=float, default=1.0, help="state of charge at start, 0..1")
-    p.add_argument("--localization", default="gt", choices=["gt", "vo"],
+    p.add_argument("--localization", default=Localization.GT, type=Localization, choices=list(Localization),
                    help="gt: the autopilot's position is ground truth in R_rho (the paper's GT case); vo: the "
                         "tracker model streams ODOMETRY (compid 197) and the autopilot flies on external vision")
     p.add_argument("--placement-scatter", type=float,

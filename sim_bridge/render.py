@@ -48,7 +48,8 @@ def _add_sphere(scene: mujoco.MjvScene, pos: np.ndarray, radius: float, rgba: tu
     scene.ngeom += 1
 
 
-def render(scenario: str, gamma_deg: float, delta_x_m: float, delta_y_m: float, dots_csv: Path, out: Path,
+def render(scenario: str, gamma_deg: float | None, delta_x_m: float | None, delta_y_m: float | None, dots_csv: Path,
+           out: Path,
            width: int = 960, height: int = 600) -> None:
     config = load_scenario(scenario).overridden("placement", gamma_deg=gamma_deg, delta_x_m=delta_x_m,
                                                delta_y_m=delta_y_m)
@@ -80,9 +81,9 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m sim_bridge.render", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--scenario", default="flat")
-    p.add_argument("--gamma", type=float, default=0.0, help="degrees")
-    p.add_argument("--delta-x", type=float, default=0.0)
-    p.add_argument("--delta-y", type=float, default=-1.1)
+    p.add_argument("--gamma", type=float, help="degrees (default: the scenario's)")
+    p.add_argument("--delta-x", type=float, help="m (default: the scenario's)")
+    p.add_argument("--delta-y", type=float, help="m (default: the scenario's)")
     p.add_argument("--dots", type=Path, required=True, help="a run's dots.csv")
     p.add_argument("--out", type=Path, required=True, help="PNG to write")
     p.add_argument("--width", type=int, default=960)

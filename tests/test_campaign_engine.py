@@ -11,6 +11,7 @@ import time
 from conftest import FIXTURES
 from dotpaint.ports import check_free, instance_ports
 from tools.instances import LOCK_DIR
+from dotpaint.bus import MissionPhase
 
 FIRST_INSTANCE = 190  # this test's instances: 190 and up
 
@@ -64,7 +65,7 @@ def test_campaign_on_a_local_cluster_survives_a_killed_worker(tmp_path):
                                                      "results.json", "table1.md"]
     for r in results:  # every run folder complete, made by the code of this tree
         report = json.loads((out / f"g{r['row']}_{r['case'].replace('+', '_')}_s1" / "report.json").read_text())
-        assert report["phase"] == "complete" and report["dots_painted"] == 4
+        assert report["phase"] == MissionPhase.COMPLETE and report["dots_painted"] == 4
     rerun = subprocess.run([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "10",
                             "--cases", "paper+gt", "none+gt", "--drawing", str(FIXTURES / "three_dots.csv"), "--ideal",
                             "--no-plots", "--first-instance", str(FIRST_INSTANCE), "--out", str(out)],
@@ -122,7 +123,7 @@ def test_campaign_on_a_running_cluster_gets_its_runs_back_as_archives(tmp_path):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert f"to run on {address}" in proc.stdout and "[done 1/1, running 0, failed 0" in proc.stdout
     report = json.loads((out / "g+0_none_gt_s1" / "report.json").read_text())
-    assert report["phase"] == "complete" and report["exactly_once"] and report["dots_planned"] == 4
+    assert report["phase"] == MissionPhase.COMPLETE and report["exactly_once"] and report["dots_planned"] == 4
     assert (out / "g+0_none_gt_s1" / "dots.csv").exists() and not list(out.glob(".*"))
     assert not list(worker_dir.rglob("report.json"))  # nothing left on the worker's side
     assert "1 runs already done" in rerun.stdout  # the same drawing elsewhere: the same run

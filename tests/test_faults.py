@@ -11,6 +11,7 @@ import json
 import pytest
 
 from conftest import FIXTURES, run_dotpaint
+from dotpaint.bus import MissionPhase
 
 THREE = str(FIXTURES / "three_dots.csv")
 SHORT = str(FIXTURES / "short_drawing.csv")
@@ -30,7 +31,7 @@ def fault_run(out, instance, *args):
 
 def assert_exactly_once(out, report):
     """Every planned dot painted once: one mark each (no stray), one journal line each."""
-    assert report["exactly_once"] and report["stray_marks"] == 0 and report["phase"] == "complete"
+    assert report["exactly_once"] and report["stray_marks"] == 0 and report["phase"] == MissionPhase.COMPLETE
     rows = list(csv.DictReader(open(out / "dots.csv")))
     assert rows and all(r["painted"] == "1" for r in rows)
     lines = [json.loads(line) for line in open(out / "journal.jsonl")]

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from dotpaint import frames
+from dotpaint.choices import ActionName
 from dotpaint.px4 import TYPE_MASK_POSITION_YAW, LinkPorts, Px4Mode
 from mission.actions import Outcome, VehicleActions
 from mission.link import VehicleLink, mavlink
@@ -19,10 +20,11 @@ from test_px4_sitl import px4_dir
 
 INSTANCE = 43
 WALL_LIMIT_S = 120.0
+TICK_S = 0.02
 
 
 class Client:
-    """What the mission computer does with its link, in one place: read, update the state, answer acks."""
+    """The mission computer's link, vehicle state and actions in a loop of their own: read, update, act, stream."""
 
     def __init__(self, port: int):
         self.link = VehicleLink(port)
@@ -33,29 +35,33 @@ class Client:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             for msg in self.link.receive():
-                if self.link.from_autopilot(msg):
-                    self.vehicle.update(msg)
-                    if msg.get_type() == "COMMAND_ACK":
-                        self.actions.handle_ack(msg)
+                if not self.link.from_autopilot(msg):
+                    continue
+                self.vehicle.update(msg)
+                if msg.get_type() == "COMMAND_ACK":
+                    self.actions.handle_ack(msg)
             self.actions.poll(self.vehicle.time_s)
             if setpoint_ned is not None:
                 self.link.send(self.link.mav.set_position_target_local_ned_encode(
                     int(self.vehicle.time_s * 1000), 1, 1, mavlink.MAV_FRAME_LOCAL_NED, TYPE_MASK_POSITION_YAW,
                     *setpoint_ned, 0, 0, 0, 0, 0, 0, 0.0, 0.0))
-            time.sleep(0.02)
+            time.sleep(TICK_S)
 
     def until(self, done, what: str, setpoint_ned=None) -> None:
         deadline = time.monotonic() + WALL_LIMIT_S
         while not done():
-            assert time.monotonic() < deadline, f"{what}: not seen in {WALL_LIMIT_S:.0f} s"
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"{what}: not seen in {WALL_LIMIT_S:.0f} s")
             self.pump(0.1, setpoint_ned)
 
     def act(self, start, name: str, setpoint_ned=None) -> None:
-        """Start an action; retry a refusal of 'not now' (PX4 refuses to arm while its estimate settles)."""
+        """Start an action and see it done; a refusal or silence is asked again (PX4 refuses to arm while its
+        estimate settles), until the wall-clock limit."""
         deadline = time.monotonic() + WALL_LIMIT_S
         start(self.vehicle.time_s)
         while self.actions.outcome(name) != Outcome.DONE:
-            assert time.monotonic() < deadline, f"{name}: {self.actions.current.describe()}"
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"{name}: {self.actions.current.describe()}")
             if self.actions.outcome(name) in (Outcome.REFUSED, Outcome.NO_ANSWER):
                 start(self.vehicle.time_s)
             self.pump(0.1, setpoint_ned)
@@ -68,18 +74,18 @@ def test_mission_computer_flies_px4_sih_takeoff_offboard_return_land(tmp_path):
                      model=SIH_MODEL)
     client = Client(ports.api_remote)
     try:
-        client.until(lambda: client.vehicle.heartbeat_seen(), "PX4's heartbeat")
-        client.act(client.actions.arm, "arming")
-        client.act(client.actions.takeoff, "takeoff")
+        client.until(lambda: client.vehicle.heartbeat_seen, "PX4's heartbeat")
+        client.act(client.actions.arm, ActionName.ARM)
+        client.act(client.actions.takeoff, ActionName.TAKEOFF)
         client.until(lambda: client.vehicle.position_rho_m is not None and client.vehicle.position_rho_m[2] > 1.5,
                      "2 m after take-off")
         here = client.vehicle.position_rho_m
         hold = tuple(float(v) for v in frames.rho_to_ned(np.array([here[0], here[1], 2.0])))
         client.pump(1.0, hold)  # setpoints streaming before the switch, as PX4 requires
-        client.act(client.actions.offboard, "offboard", hold)
+        client.act(client.actions.offboard, ActionName.OFFBOARD, hold)
         client.pump(5.0, hold)
         assert client.vehicle.mode == Px4Mode.OFFBOARD and client.vehicle.armed
-        client.act(client.actions.return_home, "return to launch")
+        client.act(client.actions.return_home, ActionName.RETURN)
         client.until(lambda: not client.vehicle.armed and client.vehicle.landed_state == LANDED_ON_GROUND,
                      "landed and disarmed after Return")
         assert math.hypot(*client.vehicle.position_rho_m[:2]) < 1.0  # back home

@@ -15,6 +15,7 @@ import pytest
 
 from conftest import FIXTURES, run_dotpaint_all
 from dotpaint.px4 import PX4_DIR_ENV, Px4NotFound, find_px4_dir
+from dotpaint.bus import MissionPhase
 
 SHARED_PX4 = Path(__file__).resolve().parents[2] / "shared" / "px4-sitl"
 SPEED = "2"
@@ -50,7 +51,7 @@ def _assert_every_dot_once(proc, out: Path) -> dict:
     assert rows and all(r["painted"] == "1" for r in rows)
     report = json.loads((out / "report.json").read_text())
     assert report["dots_planned"] == report["dots_painted"] == len(rows)
-    assert report["stray_marks"] == 0 and report["phase"] == "complete" and report["autopilot"] == "px4"
+    assert report["stray_marks"] == 0 and report["phase"] == MissionPhase.COMPLETE and report["autopilot"] == "px4"
     return report
 
 

@@ -11,6 +11,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot import telemetry
 from autopilot.hal import PoseSample
 from autopilot.link import LinkConfig, UdpLink
+from dotpaint.choices import ActionName
 from dotpaint.mavlink_udp import (MAX_DATAGRAMS_PER_READ, bind_udp, enable_signing, pack_message, parse_datagram,
                                   receive_all)
 from dotpaint.px4 import Px4Mode
@@ -46,7 +47,7 @@ def test_a_lost_ack_is_unknown_and_the_observed_state_decides(actions):
     assert [m.confirmation for m in sent] == [0, 1] and a.current.outcome == Outcome.PENDING
     heartbeat(v, True, Px4Mode.LOITER)  # armed, though no ACK ever came
     a.poll(RESEND_S + 0.1)
-    assert a.outcome("arming") == Outcome.DONE
+    assert a.outcome(ActionName.ARM) == Outcome.DONE
 
 
 def test_a_refusal_of_what_is_already_done_is_done(actions):
@@ -59,7 +60,7 @@ def test_a_refusal_of_what_is_already_done_is_done(actions):
     assert a.current.outcome == Outcome.PENDING  # resolved at the next heartbeat, not on the ACK
     heartbeat(v, True, Px4Mode.TAKEOFF)
     a.poll(0.2)
-    assert a.outcome("takeoff") == Outcome.DONE
+    assert a.outcome(ActionName.TAKEOFF) == Outcome.DONE
 
 
 def test_a_real_refusal_is_reported_after_a_fresh_heartbeat(actions):
@@ -70,7 +71,7 @@ def test_a_real_refusal_is_reported_after_a_fresh_heartbeat(actions):
     assert a.current.outcome == Outcome.PENDING
     heartbeat(v, False, Px4Mode.LOITER)
     a.poll(0.2)
-    assert a.outcome("arming") == Outcome.REFUSED and "MAV_RESULT_DENIED" in a.current.describe()
+    assert a.outcome(ActionName.ARM) == Outcome.REFUSED and "MAV_RESULT_DENIED" in a.current.describe()
 
 
 def test_not_now_is_asked_again_until_the_deadline(actions):
@@ -85,7 +86,7 @@ def test_not_now_is_asked_again_until_the_deadline(actions):
     assert a.current.outcome == Outcome.PENDING and len(sent) == 2
     heartbeat(v, True, Px4Mode.LOITER)
     a.poll(RESEND_S + 0.1)
-    assert a.outcome("arming") == Outcome.DONE
+    assert a.outcome(ActionName.ARM) == Outcome.DONE
     a.arm(10.0)  # (already armed: done at once)
     heartbeat(v, False, Px4Mode.LOITER)
     a.arm(20.0)
@@ -113,7 +114,7 @@ def test_an_action_already_done_sends_nothing(actions):
     a, v, sent = actions
     heartbeat(v, True, Px4Mode.RTL, LANDED_IN_AIR)
     a.return_home(0.0)
-    assert a.outcome("return to launch") == Outcome.DONE and sent == []
+    assert a.outcome(ActionName.RETURN) == Outcome.DONE and sent == []
 
 
 def send_all(port: int, datagrams) -> None:

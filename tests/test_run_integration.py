@@ -7,6 +7,7 @@ import pytest
 
 from conftest import FIXTURES, run_dotpaint, run_dotpaint_all
 from tools.results import rmse_cm_from_csv
+from dotpaint.bus import MissionPhase
 
 # the module fixture runs once, on one worker: the tests that use it go to that worker, the others anywhere
 on_fixture_worker = pytest.mark.xdist_group("test_run_integration")
@@ -41,7 +42,7 @@ def test_short_mission_paints_every_dot_exactly_once(short_run):
     assert all(r["painted"] == "1" for r in rows)
     report = json.loads((out / "report.json").read_text())
     assert report["dots_planned"] == report["dots_painted"] == 13
-    assert report["stray_marks"] == 0 and report["phase"] == "complete"
+    assert report["stray_marks"] == 0 and report["phase"] == MissionPhase.COMPLETE
     assert report["rmse_cm"] == pytest.approx(rmse_cm_from_csv(out / "dots.csv"), abs=1e-3)
     for key in ("sim_time_s", "wall_time_s", "real_time_factor", "scenario", "seed", "estimator", "localization"):
         assert key in report

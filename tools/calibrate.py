@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dotpaint.bus import MissionPhase
 from dotpaint.scenario import load_scenario
 from tools import campaign
 from tools.campaign import PAPER_TABLE_1
@@ -68,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
                           "--seeds", *map(str, args.seeds), "--jobs", str(args.jobs), "--out", str(out), "--no-plots"])
     results = [r for r in json.loads((out / "results.json").read_text()) if r["row"] in files]
     # a run that lost or doubled a dot still measures the others: it counts, and is named below
-    good = [r for r in results if r.get("phase") == "complete" and r.get("rmse_cm") is not None]
+    good = [r for r in results if r.get("phase") == MissionPhase.COMPLETE and r.get("rmse_cm") is not None]
     not_once = [r for r in results if r["exit"] != 0]
     a, b = fit([files[r["row"]] for r in good], [r["rmse_cm"] for r in good])
     sigma_star = math.sqrt(max(0.0, TARGET_CM ** 2 - a) / b)

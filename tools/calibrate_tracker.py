@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dotpaint.bus import MissionPhase
 from dotpaint.scenario import builtin_path, load_scenario
 from tools import campaign
 from tools.calibrate import fit, write_result
@@ -85,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
         ["--scenarios", *(str(out / f"{stem}.toml") for stem in files), "--cases", "paper+vo",
          "--seeds", *map(str, args.seeds), "--jobs", str(args.jobs), "--out", str(out), "--no-plots"])
     results = [r for r in json.loads((out / "results.json").read_text()) if r["row"] in files]
-    good = [r for r in results if r.get("phase") == "complete" and r.get("rmse_cm") is not None]
+    good = [r for r in results if r.get("phase") == MissionPhase.COMPLETE and r.get("rmse_cm") is not None]
     table = cells()
     papers = {name: paper for name, (_, _, paper) in table.items()}
     fits = {}

@@ -28,6 +28,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from dotpaint.choices import Localization
 from tools.bench_rtf import cpu_model, cpu_times, python_speed_index_s, steal_fraction_since
 from tools.provenance import REPO, code_provenance
 
@@ -196,7 +197,7 @@ def _against_the_bar(stats: dict[str, dict], sim_time_s: float) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m tools.frame_costs", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--localization", choices=["gt", "vo"], default="gt")
+    p.add_argument("--localization", type=Localization, choices=list(Localization), default=Localization.GT)
     p.add_argument("--drawing", help="the drawing (default: the scenario's)")
     p.add_argument("--instance", type=int, default=5)
     p.add_argument("--out", help="also write the table here")

@@ -95,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
         def on_status(sample: zenoh.Sample) -> None:
             with board.lock:
                 board.status = bus.decode(bus.MissionStatus, sample.payload.to_string())
-            if board.status.phase in ("complete", "failed"):
+            if board.status.final:
                 done.set()
             changed.set()
 
@@ -140,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
                 time.sleep(REDRAW_S if live else 0.0)
         except KeyboardInterrupt:
             return 130
-    return 0 if board.status.phase == "complete" else 1
+    return 0 if board.status.phase == bus.MissionPhase.COMPLETE else 1
 
 
 if __name__ == "__main__":

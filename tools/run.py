@@ -38,13 +38,14 @@ from pathlib import Path
 import zenoh
 
 from dotpaint import bus
+from dotpaint.choices import Autopilot, Estimator, Localization
 from dotpaint.checks import InputError, check_drawing, check_option, check_output_folder
 from dotpaint.drawing import DrawingError, default_drawing_path, load_drawing
 from dotpaint.lifecycle import LAUNCHER_PID_ENV
 from dotpaint.mavlink_udp import PortInUse
 from dotpaint.ports import check_free, instance_ports
 from dotpaint.px4 import LinkPorts, Px4NotFound, find_px4_dir
-from dotpaint.scenario import BUILTIN, ScenarioError, load_scenario
+from dotpaint.scenario import BUILTIN, ScenarioError, load_scenario, scenario_toml
 from dotpaint.wall import PROJECTIONS
 from tools import replay, results, run_report
 from tools.faults import Flood, LossyRelay, PhaseFault
@@ -70,8 +71,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--gamma", type=float, help="true placement angle error, degrees (default: the scenario's)")
     p.add_argument("--delta-x", type=float, help="true placement offset x in R_w, m (default: the scenario's)")
     p.add_argument("--delta-y", type=float, help="true placement offset y in R_w, m (default: the scenario's)")
-    p.add_argument("--estimator", default="paper", choices=["none", "paper", "best"])
-    p.add_argument("--localization", default="gt", choices=["gt", "vo"],
+    p.add_argument("--estimator", default=Estimator.PAPER, type=Estimator, choices=list(Estimator))
+    p.add_argument("--localization", default=Localization.GT, type=Localization, choices=list(Localization),
                    help="gt: ground truth in R_rho (the paper's GT case); vo: tracker model + EKF (its PTAM case)")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--ideal", action="store_true",
@@ -96,7 +97,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                         "world goes on meanwhile) the first time the mission status shows PHASE")
     p.add_argument("--hostile", type=int, default=0, metavar="N",
                    help="fault: send N hostile MAVLink frames at every MAVLink port during the mission")
-    p.add_argument("--autopilot", default="own", choices=["own", "px4"],
+    p.add_argument("--autopilot", default=Autopilot.OWN, type=Autopilot, choices=list(Autopilot),
                    help="own: the project's autopilot, in lockstep with the mission computer (deterministic); px4: "
                         "a real PX4 SITL (--px4-dir) in the MuJoCo world at --speed times real time")
     p.add_argument("--px4-dir", help="PX4 SITL build folder for --autopilot px4 (default $DOTPAINT_PX4_DIR)")
@@ -130,7 +131,7 @@ class Progress:
         for fault in self.faults:
             if fault.maybe_fire(status.phase, status.time_s, self.procs):
                 print(f"\ndotpaint run: fault {fault.kind}@{fault.phase} at {status.time_s:.2f} s sim", file=sys.stderr)
-        final = status.phase in ("complete", "failed")
+        final = status.final
         if not self.quiet and (status.dots_painted != self._last_print or final):
             if not (sys.stdout.isatty() or final or status.dots_painted % 10 == 0):
                 return  # a log, not a terminal: a line every ten dots
@@ -140,7 +141,7 @@ class Progress:
                 print("\r" + line, end="\n" if final else "", flush=True)
             else:
                 print(line, flush=True)
-        if status.phase in ("complete", "failed"):
+        if final:
             self.done.set()
 
 
@@ -254,6 +255,8 @@ def main(argv: list[str] | None = None) -> int:
     ports = LinkPorts.for_instance(args.instance)
     mission_zport, sim_zport = bus.zenoh_ports(args.instance)
     vehicle = f"v{args.instance}"
+    scenario_file = out / "scenario.toml"  # the one resolved scenario every process reads
+    scenario_file.write_text(scenario_toml(world))
     journal = out / "journal.jsonl"
     journal.unlink(missing_ok=True)  # a new run; a restarted mission computer resumes from it
     signing: list[str] = []
@@ -280,14 +283,11 @@ def main(argv: list[str] | None = None) -> int:
                  else ["--lockstep", "--tlog", str(out / "flight.tlog")])
     freeze = any(f.kind == "stop-mission" for f in faults)
     procs = {
-        "sim": spawn(["sim_bridge", *autopilot, "--scenario", args.scenario, "--gamma", str(args.gamma),
-                      "--delta-x", str(args.delta_x), "--delta-y", str(args.delta_y), "--seed", str(args.seed),
+        "sim": spawn(["sim_bridge", *autopilot, "--scenario", str(scenario_file), "--seed", str(args.seed),
                       "--instance", str(args.instance), "--state-dir", str(out / "vehicle"),
                       "--flight-log", str(out / "flight.csv"),
-                      "--localization", args.localization, *sim_signing, *(["--ideal"] if args.ideal else []),
-                      *(["--lockstep-timeout", "0.5"] if freeze else []),
-                      *(["--battery-capacity", str(args.battery_capacity)] if args.battery_capacity else []),
-                      *(["--swap-time", str(args.swap_time)] if args.swap_time is not None else [])],
+                      "--localization", args.localization, *sim_signing,
+                      *(["--lockstep-timeout", "0.5"] if freeze else [])],
                      out / "sim.log"),
         "mission": spawn(mission_cmd, out / "mission.log"),
         # its imports overlap the vehicle's start-up; it connects once this process listens (let_go below)
@@ -403,7 +403,7 @@ def main(argv: list[str] | None = None) -> int:
                                                   "sim_time_s", "wall_time_s", "real_time_factor")}))
     if outcome is not None:
         return outcome[0]
-    if not (score.exactly_once and state.status.phase == "complete"):
+    if not (score.exactly_once and state.status.phase == bus.MissionPhase.COMPLETE):
         print(f"dotpaint run: mission {state.status.phase}: {state.status.message or 'see report.json'}; "
               f"{report['dots_painted']}/{report['dots_planned']} dots, {report['stray_marks']} stray marks",
               file=sys.stderr)
@@ -413,8 +413,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def start_render_3d(args: argparse.Namespace, out: Path, log) -> subprocess.Popen:
     """wall_3d.png by MuJoCo off-screen (the simulator's model of the world: its own process)."""
-    return subprocess.Popen([sys.executable, "-m", "sim_bridge.render", "--scenario", args.scenario,
-                             "--gamma", str(args.gamma), "--delta-x", str(args.delta_x), "--delta-y", str(args.delta_y),
+    return subprocess.Popen([sys.executable, "-m", "sim_bridge.render", "--scenario", str(out / "scenario.toml"),
                              "--dots", str(out / "dots.csv"), "--out", str(out / "wall_3d.png")],
                             stdout=log, stderr=subprocess.STDOUT)
 

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from dotpaint import airframe, bus
+from dotpaint.bus import MissionPhase
 from dotpaint.flight_log import read_flight_log
 from dotpaint.scenario import load_scenario
 from dotpaint.wall import WallGeometry
@@ -261,7 +262,7 @@ PAGE_STYLE = ("body{font-family:sans-serif;margin:2em;max-width:1000px;color:#22
 
 def summary_rows(report: dict) -> list[tuple[str, str]]:
     prov = report.get("provenance") or {}
-    ok = report.get("exactly_once") and report.get("phase") == "complete"
+    ok = report.get("exactly_once") and report.get("phase") == MissionPhase.COMPLETE
     return [("result", f'<span class="{"good" if ok else "bad"}">{html.escape(str(report.get("phase")))}'
                        f'{", every dot exactly once" if report.get("exactly_once") else ", NOT every dot exactly once"}'
                        f'</span> {html.escape(report.get("message") or "")}'),

@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 
 from dotpaint.airframe import PAD_REACH_M
+from dotpaint.bus import MissionPhase
 from tools import campaign
 from tools.campaign import PAPER_TABLE_1, PAPER_TABLE_2, WALL3_ANGLES
 from tools.provenance import code_provenance, code_tree_sha256, same_code
@@ -134,7 +135,7 @@ def render(results: dict[int, list[dict]]) -> str:
     def runs(table: int, label: str, case: str, key: str = "rmse_cm") -> list[dict]:
         """Completed runs; one that did not paint every dot exactly once still measures the others (marked †)."""
         return [r for r in results[table] if r["row"] == label and r["case"] == case
-                and r.get("phase") == "complete" and r.get(key) is not None]
+                and r.get("phase") == MissionPhase.COMPLETE and r.get(key) is not None]
 
     def values(table: int, label: str, case: str, key: str = "rmse_cm") -> list[float]:
         return [r[key] for r in runs(table, label, case, key)]
