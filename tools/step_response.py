@@ -25,6 +25,7 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from dotpaint.lifecycle import LAUNCHER_PID_ENV  # noqa: E402
 from dotpaint.px4 import TYPE_MASK_POSITION_YAW, LinkPorts, Px4Mode, find_px4_dir  # noqa: E402
+from tools.provenance import code_provenance  # noqa: E402
 
 WALL_LIMIT_S = 120.0
 TICK_S = 0.02
@@ -136,9 +137,9 @@ def world(autopilot: str, instance: int, px4_dir: Path | None, state_dir: Path, 
                             stderr=subprocess.STDOUT, env={**os.environ, LAUNCHER_PID_ENV: str(os.getpid())})
 
 
-def render(results: dict[str, dict[str, StepMetrics]], command: str) -> str:
+def render(results: dict[str, dict[str, StepMetrics]], command: str, commit: str) -> str:
     lines = ["# Position step response: the own autopilot and real PX4 on the same vehicle", "",
-             f"Made by `{command}` (one flight each, real time, the ideal world, gt). Steps from an OFFBOARD hold "
+             f"Made by `{command}` at {commit} (one flight each, real time, the ideal world, gt). Steps from an OFFBOARD hold "
              f"at {HOLD_ALTITUDE_M:g} m, read from each autopilot's LOCAL_POSITION_NED; settled = within "
              f"{SETTLE_BAND_M * 100:g} cm for good.", "",
              "| autopilot | step | rise 10-90 % s | overshoot % | settled after s | error at the end cm |",
@@ -166,8 +167,10 @@ def main(argv: list[str] | None = None) -> int:
             finally:
                 proc.terminate()
                 proc.wait(10)
-    args.out.write_text(render(results, "python -m tools.step_response --px4-dir ../shared/px4-sitl --out "
-                                        f"{args.out}"))
+    code = code_provenance()
+    commit = code["commit"][:9] + ("+dirty" if code["dirty"] else "")
+    args.out.write_text(render(results, f"python -m tools.step_response --px4-dir ../shared/px4-sitl --out {args.out}",
+                               commit))
     print(args.out.read_text())
     return 0
 
