@@ -1,6 +1,7 @@
 """Real MAVLink clients against `dotpaint sim --scenario open`, its clock at SPEED x the wall clock
 (as PX4 SITL with PX4_SIM_SPEED_FACTOR: the clients' own timeouts stay in wall-clock seconds)."""
 import asyncio
+import os
 import subprocess
 import sys
 import time
@@ -19,9 +20,12 @@ SPEED = 3.0
 @pytest.fixture(scope="module")
 def vehicle(tmp_path_factory):
     state = tmp_path_factory.mktemp("state")
+    # DOTPAINT_CLIENTS_PX4=DIR: the same clients against real PX4 in the same world (how docs/px4.md's table of
+    # differences was made; not in the suite: its clients expect the own autopilot where the two differ)
+    px4 = ["--autopilot", "px4", "--px4-dir", os.environ["DOTPAINT_CLIENTS_PX4"]] if "DOTPAINT_CLIENTS_PX4" in os.environ else []
     proc = subprocess.Popen([sys.executable, "-m", "sim_bridge", "--scenario", "open", "--speed", str(SPEED),
-                             "--instance", str(INSTANCE), "--state-dir", str(state)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+                             "--instance", str(INSTANCE), "--state-dir", str(state), *px4],
+                            stdout=open(state / "sim.log", "w"), stderr=subprocess.STDOUT)
     ports = LinkPorts.for_instance(INSTANCE)
     probe = mavutil.mavlink_connection(f"udpin:127.0.0.1:{ports.gcs_remote}")  # up once it is heard, not after a sleep
     try:

@@ -58,3 +58,16 @@ def test_bad_files_name_file_section_and_key(tmp_path, text, message):
     with pytest.raises(ScenarioError) as err:
         load_scenario(str(path))
     assert message in str(err.value) and str(path) in str(err.value)
+
+
+def test_the_resolved_scenario_file_reads_back_to_the_same_world(tmp_path):
+    """dotpaint run hands every process one resolved file: it must mean exactly the run's world."""
+    from dotpaint.scenario import BUILTIN, SECTIONS, scenario_toml
+    for name in BUILTIN:
+        world = (load_scenario(name).overridden("placement", gamma_deg=-7.3, delta_y_m=-1.0999999999999999)
+                 .overridden("disturbances", enabled=False))
+        path = tmp_path / f"{name}.toml"
+        path.write_text(scenario_toml(world))
+        back = load_scenario(str(path))
+        for section in SECTIONS:
+            assert getattr(back, section) == getattr(world, section), (name, section)

@@ -76,7 +76,7 @@ def speed_table(runs: list[tuple[re.Match, dict]]) -> list[str]:
 
 def render(runs_root: Path | None, speeds_root: Path | None) -> str:
     lines = ["# Real PX4 beside the own autopilot", "",
-             "Made by `python -m tools.px4_compare --runs runs/cmp2 --speeds runs/speed --out results/px4.md`. "
+             "Made by `python -m tools.px4_compare --runs runs/cmp3 --speeds runs/speed --out results/px4.md`. "
              "The rough world, `tests/fixtures/short_drawing.csv` (12 dots and the estimator's registration dots), "
              "`--estimator best`, PX4 at `--speed 2` unless said. PX4 runs are single runs and not repeatable bit "
              "for bit (docs/px4.md, Time); the own autopilot's are deterministic.", ""]
