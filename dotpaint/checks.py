@@ -73,8 +73,17 @@ def check_drawing(path: str | Path, dots: list[Dot], wall: WallGeometry | None, 
                                  f"{first.line} (closer than the {PAD_DIAMETER_M * 100:g} cm paint pad)")
 
 
-def check_output_folder(out: Path) -> None:
-    """``out`` can be written (created if need be; a refusal removes only what it made)."""
+RUN_RECORDS = ("journal.jsonl", "report.json", "dots.csv")  # what a run leaves that a second one must not wipe
+
+
+def check_output_folder(out: Path, overwrite: bool = False) -> None:
+    """``out`` can be written (created if need be; a refusal removes only what it made) and holds no earlier
+    run, unless ``overwrite``: a run on a folder with a journal used to delete it and paint every dot again (on a
+    real wall, the dots painted before twice) and to replace the earlier results."""
+    earlier = [name for name in RUN_RECORDS if (out / name).exists()]
+    if earlier and not overwrite:
+        raise InputError(f"--out {out}: holds an earlier run ({', '.join(earlier)}): choose another folder, or "
+                         "give --overwrite to start that mission again from its first dot")
     existed = out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)

@@ -25,6 +25,7 @@ import numpy as np
 import zenoh
 
 from autopilot import telemetry
+from autopilot.params import BY_NAME
 from dotpaint import bus, frames
 from dotpaint.mavlink_udp import new_parser, pack_message
 from dotpaint.ports import Port
@@ -40,6 +41,8 @@ VISION_EVERY = 5  # steps: external vision and truth at 50 Hz
 BATTERY_EVERY = 25  # steps: 10 Hz
 TEMPERATURE_DEGC = 20.0
 CONTROLS_WAIT_S = 2.0  # wall clock without PX4's answer to a step: say so in the log (and keep waiting)
+# BATTERY_STATUS.charge_state is the monitor's opinion only: PX4 judges the charge by its own BAT_*_THR
+CHARGE_STATE_THRESHOLDS = {name: BY_NAME[name].default for name in ("BAT_LOW_THR", "BAT_CRIT_THR", "BAT_EMERGEN_THR")}
 BATTERY_COMPID = 180  # MAV_COMP_ID_BATTERY: PX4 takes BATTERY_STATUS of its own system from another component
 
 
@@ -61,10 +64,7 @@ class Px4Host(WorldHost):
         self.px4 = Px4Process(args.px4_dir, args.state_dir / "px4", args.instance, self.ports, args.speed, px4_params(args))
         self._step = 0
         self._swaps_tracked = -1  # the first step starts the tracker
-
-    @property
-    def armed(self) -> bool:
-        return self.link.armed
+        self._sent_us = -1  # the last HIL_SENSOR's time
 
     def status_text(self, severity: int, text: str) -> None:
         print(f"dotpaint sim: {text}", flush=True)
@@ -98,8 +98,7 @@ class Px4Host(WorldHost):
             if self.tracker is None:
                 self.link.send(_vision_odometry(self.link.mav, time_us, pose))
         if k % BATTERY_EVERY == 0:
-            msg = telemetry.battery_status(self.battery_mav, v.read_battery(), {
-                "BAT_LOW_THR": 0.15, "BAT_CRIT_THR": 0.07, "BAT_EMERGEN_THR": 0.05})
+            msg = telemetry.battery_status(self.battery_mav, v.read_battery(), CHARGE_STATE_THRESHOLDS)
             self.battery_sock.sendto(msg.pack(self.battery_mav), ("127.0.0.1", self.ports.peripheral_local))
         if self.tracker is not None:
             # tracking from the pad on, re-initialised after each battery swap: PX4 arms only with a position
@@ -116,17 +115,17 @@ class Px4Host(WorldHost):
         if self.link.controls_time_us < 0:
             self.link.receive(0.0)
             return
-        waited_s = 0.0
+        waited_s, warned = 0.0, False
         while self.link.controls_time_us < self._sent_us and not self.stop:
             if self.link.receive(0.2):
                 continue
             waited_s += 0.2
             if not self.px4.alive():
                 raise Px4Gone("PX4 exited (see px4.log)")
-            if waited_s >= CONTROLS_WAIT_S:
+            if waited_s >= CONTROLS_WAIT_S and not warned:
                 print(f"dotpaint sim: PX4 has not answered the step at {self._sent_us} us for {waited_s:.0f} s",
                       flush=True)
-                waited_s = -1e9
+                warned = True
 
     def close(self) -> None:
         self.px4.stop()

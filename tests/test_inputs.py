@@ -130,3 +130,23 @@ def test_sim_viewer_without_a_display_says_why(tmp_path):
                           capture_output=True, text=True, timeout=60, env=env)
     assert proc.returncode == 2
     assert "--viewer needs a display" in proc.stderr and "DISPLAY" in proc.stderr
+
+
+def test_a_second_run_on_the_same_folder_is_refused_unless_overwrite(tmp_path):
+    """A re-run on a folder with a journal used to delete it and paint the wall again from the first dot."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "journal.jsonl").write_text('{"kind": "plan"}\n')
+    proc = run_dotpaint("run", "--out", str(out), "--instance", "96")
+    assert proc.returncode == 2 and "holds an earlier run (journal.jsonl)" in proc.stderr
+    assert (out / "journal.jsonl").read_text() == '{"kind": "plan"}\n'  # nothing touched
+
+
+def test_two_runs_on_one_folder_at_once_are_refused(tmp_path):
+    import fcntl
+    out = tmp_path / "out"
+    out.mkdir()
+    with open(out / ".run.lock", "w") as held:  # what a running dotpaint run holds
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        proc = run_dotpaint("run", "--out", str(out), "--instance", "97")
+    assert proc.returncode == 2 and "another dotpaint run is using this folder" in proc.stderr

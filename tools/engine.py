@@ -14,11 +14,9 @@ processes stop with it.
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import io
 import os
 import shutil
-import signal
 import socket
 import subprocess
 import sys
@@ -30,11 +28,10 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from dotpaint.lifecycle import die_with_parent
 from tools.instances import allocate_instance
 
 INSTANCES_PER_HOST = 200  # instances tried per host, from --first-instance
-_LIBC = ctypes.CDLL(None, use_errno=True)
-_PR_SET_PDEATHSIG = 1
 
 
 @dataclass(frozen=True)
@@ -67,12 +64,6 @@ class EngineOptions:
     first_instance: int = 30
 
 
-def _die_with_parent() -> None:
-    """In the run's process, before exec: stop (SIGTERM: it stops its own children) when the
-    worker that started it dies."""
-    _LIBC.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-
-
 def execute(spec: RunSpec, out: str | None, first_instance: int) -> RunOutcome:
     """On a worker: run ``spec`` and deliver its folder into ``out`` (seen by this host) or, when
     ``out`` is None, as an archive in the outcome."""
@@ -90,7 +81,7 @@ def execute(spec: RunSpec, out: str | None, first_instance: int) -> RunOutcome:
         with allocate_instance(first_instance, INSTANCES_PER_HOST) as instance:
             proc = subprocess.run([sys.executable, "-m", "tools.run", *argv, "--instance", str(instance),
                                    "--out", str(folder), "--quiet"], stdout=subprocess.DEVNULL,
-                                  stderr=subprocess.PIPE, text=True, preexec_fn=_die_with_parent)
+                                  stderr=subprocess.PIPE, text=True, preexec_fn=die_with_parent)
         outcome = RunOutcome(spec.name, proc.returncode, socket.gethostname(), time.monotonic() - start,
                              error=proc.stderr.strip()[-500:])
         if not folder.exists():

@@ -23,6 +23,8 @@ testing: ``--api-loss``/``--api-dup`` put a lossy relay on the API link,
 from __future__ import annotations
 
 import argparse
+import atexit
+import fcntl
 import json
 import math
 import os
@@ -39,7 +41,7 @@ import zenoh
 
 from dotpaint import bus
 from dotpaint.choices import Autopilot, Estimator, Localization
-from dotpaint.checks import InputError, check_drawing, check_option, check_output_folder
+from dotpaint.checks import RUN_RECORDS, InputError, check_drawing, check_option, check_output_folder
 from dotpaint.drawing import DrawingError, default_drawing_path, load_drawing
 from dotpaint.lifecycle import LAUNCHER_PID_ENV
 from dotpaint.mavlink_udp import PortInUse
@@ -104,6 +106,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--speed", type=float, default=1.0,
                    help="--autopilot px4: simulated seconds per wall-clock second (the mission computer runs on "
                         "the wall clock)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="--out holds an earlier run: delete its journal and results and start from the first dot")
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--no-plots", action="store_true",
                    help="skip report.html, its figures and replay.mcap (about 2 s of CPU per run)")
@@ -171,6 +175,18 @@ def stop_all(procs: list[subprocess.Popen]) -> None:
         except subprocess.TimeoutExpired:
             p.kill()
             p.wait()
+
+
+def hold_run_lock(out: Path):
+    """An exclusive lock on ``out`` for this run's life: a second run on the same folder at once is refused
+    (both used to append to one journal).  The open file holds it; the kernel drops it however the run ends."""
+    lock = open(out / ".run.lock", "w")
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        lock.close()
+        raise InputError(f"--out {out}: another dotpaint run is using this folder") from None
+    return lock
 
 
 def free_udp_port() -> int:
@@ -245,7 +261,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         world, wall, faults = check_inputs(args)
         out = Path(args.out)
-        check_output_folder(out)
+        check_output_folder(out, args.overwrite)
+        atexit.register(hold_run_lock(out).close)  # held until this process ends
     except (DrawingError, ScenarioError, InputError, PortInUse) as exc:
         print(f"dotpaint run: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
@@ -258,7 +275,8 @@ def main(argv: list[str] | None = None) -> int:
     scenario_file = out / "scenario.toml"  # the one resolved scenario every process reads
     scenario_file.write_text(scenario_toml(world))
     journal = out / "journal.jsonl"
-    journal.unlink(missing_ok=True)  # a new run; a restarted mission computer resumes from it
+    for name in RUN_RECORDS:  # only with --overwrite is there one: a new run (its restarts resume the new journal)
+        (out / name).unlink(missing_ok=True)
     signing: list[str] = []
     sim_signing: list[str] = []
     px4 = args.autopilot == "px4"
