@@ -145,6 +145,19 @@ class SortieLifecycle:
             self.fail(now_s, self.actions.current.describe())
         elif not v.armed and v.landed_state == LANDED_ON_GROUND and now_s - self._since_s > 1.0:
             self._enter(MissionPhase.SWAP, now_s)
+        else:
+            self._keep_returning(now_s)
+
+    def _keep_returning(self, now_s: float) -> None:
+        """In the air on the way home, the autopilot left its Return or Land by itself: ask for the return again.
+        Seen with real PX4 in vo: the mission computer killed mid-approach took PX4's external vision with it,
+        PX4 landed blind (a failsafe the restarted computer followed home), and when the vision came back PX4
+        went back to the mode the operator had chosen, OFFBOARD, and stayed there on the ground, armed."""
+        v = self.vehicle
+        if (v.armed and v.landed_state == LANDED_IN_AIR and v.mode not in (Px4Mode.RTL, Px4Mode.LAND)
+                and now_s - self._since_s > 1.0 and self.actions.outcome(ActionName.RETURN) == Outcome.DONE):
+            self.message = f"autopilot left its return ({v.mode.name if v.mode else 'unknown mode'}): asking again"
+            self.actions.return_home(now_s)
 
     def _tick_swap(self, now_s: float) -> None:
         if now_s - self._since_s > self.config.swap_timeout_s:
@@ -176,3 +189,5 @@ class SortieLifecycle:
             self.fail(now_s, self.actions.current.describe())
         elif not v.armed and v.landed_state == LANDED_ON_GROUND:
             self._enter(MissionPhase.COMPLETE, now_s)
+        else:
+            self._keep_returning(now_s)

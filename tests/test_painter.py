@@ -228,3 +228,26 @@ def test_a_stretch_is_not_flown_again_below_the_reserve(session):
     _at(vehicle, mission, standoff - back - 0.02, np.zeros(3), 1.6)  # past the start of the last stretch
     assert mission.phase == MissionPhase.DEPART and mission._after_departure == MissionPhase.SORTIE_END
     assert not mission.states[0].painted
+
+
+@pytest.mark.parametrize("phase", [MissionPhase.SORTIE_END, MissionPhase.RETURN], ids=["more", "last"])
+def test_an_autopilot_that_leaves_its_return_in_the_air_is_asked_again(session, phase):
+    """Real PX4, vo, the mission computer killed: PX4 landed blind on losing its external vision, then went back
+    to OFFBOARD once the restarted computer's vision came back, and sat there armed (the mission waited for ever)."""
+    from mission.vehicle_state import LANDED_IN_AIR
+    sent: list = []
+    mission, vehicle = _mission(session, sent=sent)
+    vehicle.landed_state, vehicle.mode = LANDED_IN_AIR, Px4Mode.LAND
+    mission._go_home(1.0, phase)  # the failsafe followed home: LAND is a return, nothing to send
+    assert mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH not in _commands(sent)
+    vehicle.mode = Px4Mode.OFFBOARD  # the failsafe cleared, PX4 back in the operator's mode
+    vehicle.time_s = 1.5
+    mission.tick(1.5)
+    assert mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH not in _commands(sent)  # not before a second
+    vehicle.time_s = 2.5
+    mission.tick(2.5)
+    assert _commands(sent).count(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) == 1 and mission.phase == phase
+    vehicle.mode = Px4Mode.RTL
+    vehicle.time_s = 3.0
+    mission.tick(3.0)
+    assert _commands(sent).count(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) == 1  # done: not asked again
