@@ -79,7 +79,7 @@ def render(runs_root: Path | None, speeds_root: Path | None) -> str:
              "Made by `python -m tools.px4_compare --runs runs/cmp3 --speeds runs/speed --out results/px4.md`. "
              "The rough world, `tests/fixtures/short_drawing.csv` (12 dots and the estimator's registration dots), "
              "`--estimator best`, PX4 at `--speed 2` unless said. PX4 runs are single runs and not repeatable bit "
-             "for bit (docs/px4.md, Time); the own autopilot's are deterministic.", ""]
+             "for bit (docs/px4.md, Time); the own autopilot's are deterministic. Where and why the two differ: docs/px4.md.", ""]
     if runs_root is not None:
         for scenario in sorted(p for p in runs_root.iterdir() if p.is_dir()):
             runs = _reports(scenario, RUN)
