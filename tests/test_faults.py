@@ -105,3 +105,27 @@ def test_hostile_frames_at_every_port_change_nothing(tmp_path):
     params = json.loads((tmp_path / "vehicle" / "params.json").read_text()) \
         if (tmp_path / "vehicle" / "params.json").exists() else {}
     assert params.get("MPC_XY_P", 0.0) != 50.0  # the forged PARAM_SET never landed
+
+
+def test_ctrl_c_stops_the_run_and_keeps_what_was_painted(tmp_path):
+    """SIGINT (Ctrl-C) after the first painted dot: exit 130, no traceback, every process stopped, and the results
+    of what was painted until then (it used to end with a KeyboardInterrupt traceback, exit -2, no report)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "tools.cli", "run", "--drawing", str(FIXTURES / "short_drawing.csv"),
+                             "--instance", "94", "--out", str(out), "--no-plots"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:  # the journal says when a dot is painted
+        journal = out / "journal.jsonl"
+        if journal.exists() and '"painted": true' in journal.read_text():
+            break
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "Traceback" not in err and "stopped by SIGINT" in err, err[-2000:]
+    report = json.loads((out / "report.json").read_text())
+    assert 1 <= report["dots_painted"] < report["dots_planned"] and report["stray_marks"] == 0

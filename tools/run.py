@@ -12,7 +12,9 @@ Exit status: 0 every planned dot painted exactly once and the mission
 complete; 1 the mission ended otherwise (failed, a dot missed or painted
 twice); 2 bad input or a port in use; 3 the ground station failed; 4 the
 results could not be collected; 5 the simulator died; 6 the mission
-computer died more than ``--max-restarts`` times; 7 ``--timeout``.
+computer died more than ``--max-restarts`` times; 7 ``--timeout``; 130 or
+143 stopped by SIGINT (Ctrl-C) or SIGTERM, with the results of what was
+painted until then written as for any other ending.
 
 The MAVLink links are signed with a fresh key per run (``signing.key`` in
 the result folder, mode 0600); ``--no-signing`` turns that off.  Faults for
@@ -177,6 +179,20 @@ def stop_all(procs: list[subprocess.Popen]) -> None:
             p.wait()
 
 
+class StopRequest:
+    """SIGINT or SIGTERM to ``dotpaint run``: noted here, acted on by the run's loop (a KeyboardInterrupt used to
+    end it with a traceback, exit -2 and no results)."""
+
+    def __init__(self):
+        self.signum: int | None = None
+
+    def set(self, signum: int, _frame) -> None:
+        self.signum = signum
+
+    def outcome(self) -> tuple[int, str]:
+        return 128 + self.signum, f"stopped by {signal.Signals(self.signum).name}"
+
+
 def hold_run_lock(out: Path):
     """An exclusive lock on ``out`` for this run's life: a second run on the same folder at once is refused
     (both used to append to one journal).  The open file holds it; the kernel drops it however the run ends."""
@@ -257,7 +273,9 @@ def resolve_inputs(args: argparse.Namespace):
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # run the finally below: no orphan processes
+    stop = StopRequest()
+    signal.signal(signal.SIGTERM, stop.set)  # ends the run's loop: processes stopped, results written
+    signal.signal(signal.SIGINT, stop.set)
     try:
         world, wall, faults = check_inputs(args)
         out = Path(args.out)
@@ -321,7 +339,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         session.declare_subscriber(bus.status_key(vehicle), progress.on_status)
         session.declare_subscriber(bus.estimate_key(vehicle), progress.on_estimate)
-        outcome = wait_for_zenoh(session, vehicle, procs)  # every status from the first on reaches us
+        outcome = wait_for_zenoh(session, vehicle, procs, stop)  # every status from the first on reaches us
         if outcome is not None:
             return outcome[0]
         let_go(procs["gcs"])
@@ -332,6 +350,9 @@ def main(argv: list[str] | None = None) -> int:
         wall_start = time.monotonic()
         started_wall = None  # when the ground station had started the mission: the RTF's clock
         while not progress.done.wait(0.25):
+            if stop.signum is not None:
+                outcome = stop.outcome()
+                break
             if started_wall is None and procs["gcs"].poll() == 0:
                 started_wall = time.monotonic()
             if procs["sim"].poll() is not None:
@@ -436,12 +457,15 @@ def start_render_3d(args: argparse.Namespace, out: Path, log) -> subprocess.Pope
                             stdout=log, stderr=subprocess.STDOUT)
 
 
-def wait_for_zenoh(session: zenoh.Session, vehicle: str, procs: dict[str, subprocess.Popen],
+def wait_for_zenoh(session: zenoh.Session, vehicle: str, procs: dict[str, subprocess.Popen], stop: "StopRequest",
                    timeout_s: float = 60.0) -> tuple[int, str] | None:
-    """Until both queryables answer (the subscriptions then hold too); an error if a process died."""
+    """Until both queryables answer (the subscriptions then hold too); an error if a process died or the run
+    was stopped."""
     deadline = time.monotonic() + timeout_s
     for key, name in ((bus.mission_state_key(vehicle), "mission"), (bus.paint_all_key(vehicle), "sim")):
         while not bus.query_json(session, key, timeout_s=0.5):
+            if stop.signum is not None:
+                return stop.outcome()
             if procs[name].poll() is not None or time.monotonic() > deadline:
                 code = EXIT_SIM_DIED if name == "sim" else EXIT_MISSION_DIED
                 what = "simulator" if name == "sim" else "mission computer"
