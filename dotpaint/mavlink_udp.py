@@ -43,8 +43,12 @@ class PortInUse(OSError):
 
 
 def read_key_file(path: Path) -> bytes:
-    """A 32-byte key: 32 raw bytes, 64 hex digits, or a passphrase (sha256, as MAVProxy)."""
-    data = path.read_bytes()
+    """A 32-byte key: 32 raw bytes, 64 hex digits, or a passphrase (sha256, as MAVProxy); ValueError names
+    the file when it cannot be read."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read the signing key file: {exc.strerror}") from None
     if len(data) == 32:
         return data
     text = data.decode("utf-8", errors="replace").strip()

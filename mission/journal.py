@@ -62,18 +62,39 @@ class Journal:
         return state
 
     def _apply(self, state: JournalState | None, record: dict, line_no: int) -> JournalState:
+        """One line's change; a line that does not fit the journal it is in (a hand-edited or foreign file) is
+        refused with the file, line and field: resuming on a guess could paint a dot twice or skip one."""
+        where = f"{self.path}:{line_no}"
+        if not isinstance(record, dict):
+            raise ValueError(f"{where}: a journal line is a JSON object, got {type(record).__name__}")
         kind = record.get("type")
         if kind == "plan":
-            return JournalState([bus.from_dict(bus.DotState, d) for d in record["dots"]], record["item_seqs"])
+            if state is not None:
+                raise ValueError(f"{where}: a second plan (a journal holds one mission; it would wipe the progress "
+                                 "recorded above it)")
+            try:
+                dots = [bus.from_dict(bus.DotState, d) for d in record["dots"]]
+            except (KeyError, TypeError) as exc:
+                raise ValueError(f"{where}: plan: bad dot record ({exc})") from None
+            for k, dot in enumerate(dots):
+                _check_dot(where, dot, len(dots), expected_index=k)
+            return JournalState(dots, record.get("item_seqs", [None] * len(dots)))
         if state is None:
-            raise ValueError(f"{self.path}:{line_no}: '{kind}' record before the plan")
+            raise ValueError(f"{where}: '{kind}' record before the plan")
         if kind == "dot":
-            dot = bus.from_dict(bus.DotState, {k: v for k, v in record.items() if k != "type"})
+            try:
+                dot = bus.from_dict(bus.DotState, {k: v for k, v in record.items() if k != "type"})
+            except TypeError as exc:
+                raise ValueError(f"{where}: dot: {exc}") from None
+            _check_dot(where, dot, len(state.dots))
             state.dots[dot.index] = dot
             if dot.painted and dot.index not in state.painted_order:
                 state.painted_order.append(dot.index)
         elif kind == "sortie":
-            state.sortie = int(record["sortie"])
+            sortie = record.get("sortie")
+            if not isinstance(sortie, int) or isinstance(sortie, bool) or sortie < 0:
+                raise ValueError(f"{where}: sortie: expected a count >= 0, got {sortie!r}")
+            state.sortie = sortie
         else:
             raise ValueError(f"{self.path}:{line_no}: unknown journal record type {kind!r}")
         return state
@@ -98,3 +119,12 @@ class Journal:
     def close(self) -> None:
         if self._file is not None:
             self._file.close()
+
+
+def _check_dot(where: str, dot: bus.DotState, planned: int, expected_index: int | None = None) -> None:
+    if not isinstance(dot.index, int) or isinstance(dot.index, bool) or not 0 <= dot.index < planned:
+        raise ValueError(f"{where}: index: {dot.index!r} is not a dot of the plan (0..{planned - 1})")
+    if expected_index is not None and dot.index != expected_index:
+        raise ValueError(f"{where}: index: the plan's dot {expected_index} says {dot.index}")
+    if not isinstance(dot.painted, bool):
+        raise ValueError(f"{where}: painted: expected true or false, got {dot.painted!r}")

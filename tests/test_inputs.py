@@ -150,3 +150,11 @@ def test_two_runs_on_one_folder_at_once_are_refused(tmp_path):
         fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
         proc = run_dotpaint("run", "--out", str(out), "--instance", "97")
     assert proc.returncode == 2 and "another dotpaint run is using this folder" in proc.stderr
+
+
+@pytest.mark.parametrize("command", [["sim_bridge"], ["mission"], ["tools.gcs"]], ids=["sim", "mission", "gcs"])
+def test_a_missing_signing_key_file_is_one_line_not_a_traceback(tmp_path, command):
+    proc = subprocess.run([sys.executable, "-m", *command, "--instance", "93", "--signing-key", str(tmp_path / "nokey")],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "nokey: cannot read the signing key file" in proc.stderr
+    assert "Traceback" not in proc.stderr

@@ -42,3 +42,25 @@ def test_a_line_cut_by_a_kill_is_ignored_but_corruption_is_refused(tmp_path):
 
 def test_missing_journal_means_a_new_mission(tmp_path):
     assert Journal(tmp_path / "none.jsonl").load() is None
+
+
+@pytest.mark.parametrize("line,field", [
+    ('{"type": "dot", "index": 7, "kind": "drawing", "ref_w": [0, 0, 1], "target_rho": [0, 0, 0], "painted": true}',
+     "index: 7 is not a dot of the plan (0..1)"),
+    ('{"type": "dot", "index": -1, "kind": "drawing", "ref_w": [0, 0, 1], "target_rho": [0, 0, 0], "painted": true}',
+     "index: -1 is not a dot of the plan"),
+    ('{"type": "dot", "index": 1, "kind": "drawing", "ref_w": [0, 0, 1], "target_rho": [0, 0, 0], "painted": "yes"}',
+     "painted: expected true or false, got 'yes'"),
+    ('{"type": "plan", "dots": [], "item_seqs": []}', "a second plan"),
+    ('{"type": "sortie", "sortie": "two"}', "sortie: expected a count"),
+    ('[1, 2]', "a journal line is a JSON object"),
+], ids=["out-of-range", "negative", "painted-yes", "second-plan", "sortie-text", "not-an-object"])
+def test_a_foreign_or_hand_edited_line_is_refused_with_its_line_and_field(tmp_path, line, field):
+    path = tmp_path / "j.jsonl"
+    j = Journal(path)
+    j.write_plan(dots(), [None, 0])
+    j.close()
+    with open(path, "a") as f:
+        f.write(line + "\n")
+    with pytest.raises(ValueError, match=f"j.jsonl:2: .*{__import__('re').escape(field)}"):
+        Journal(path).load()

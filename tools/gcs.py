@@ -151,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
             print("mission started", flush=True)
         if args.follow:
             follow(conn, len(dots))
-    except (DrawingError, InputError, GcsError, OSError) as exc:
+    except (DrawingError, InputError, GcsError, OSError, ValueError) as exc:  # ValueError: an unreadable key
         print(f"dotpaint gcs: error: {exc}", file=sys.stderr)
         return 2
     return 0

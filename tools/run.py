@@ -108,6 +108,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--speed", type=float, default=1.0,
                    help="--autopilot px4: simulated seconds per wall-clock second (the mission computer runs on "
                         "the wall clock)")
+    p.add_argument("--lockstep-timeout", type=float, metavar="S",
+                   help="own autopilot: the world goes on in real time when the mission computer has not answered "
+                        "a frame for S wall-clock seconds (default: it waits; 0.5 with a stop-mission fault)")
     p.add_argument("--overwrite", action="store_true",
                    help="--out holds an earlier run: delete its journal and results and start from the first dot")
     p.add_argument("--quiet", action="store_true")
@@ -239,6 +242,8 @@ def resolve_inputs(args: argparse.Namespace):
         raise InputError(f"--return-battery {args.return_battery}: must be within 0..1")
     if not args.speed > 0:
         raise InputError(f"--speed {args.speed}: must be > 0")
+    if args.lockstep_timeout is not None and not args.lockstep_timeout > 0:
+        raise InputError(f"--lockstep-timeout {args.lockstep_timeout}: must be > 0")
     if args.autopilot == "px4":
         try:
             args.px4_dir = str(find_px4_dir(args.px4_dir))
@@ -317,13 +322,13 @@ def main(argv: list[str] | None = None) -> int:
                    *(["--camera-url", f"udpin:127.0.0.1:{ports.camera}"] if px4 and args.localization == "vo" else [])]
     autopilot = (["--autopilot", "px4", "--px4-dir", args.px4_dir, "--speed", str(args.speed)] if px4
                  else ["--lockstep", "--tlog", str(out / "flight.tlog")])
-    freeze = any(f.kind == "stop-mission" for f in faults)
+    lockstep_timeout = args.lockstep_timeout or (0.5 if any(f.kind == "stop-mission" for f in faults) else None)
     procs = {
         "sim": spawn(["sim_bridge", *autopilot, "--scenario", str(scenario_file), "--seed", str(args.seed),
                       "--instance", str(args.instance), "--state-dir", str(out / "vehicle"),
                       "--flight-log", str(out / "flight.csv"),
                       "--localization", args.localization, *sim_signing,
-                      *(["--lockstep-timeout", "0.5"] if freeze else [])],
+                      *(["--lockstep-timeout", str(lockstep_timeout)] if lockstep_timeout and not px4 else [])],
                      out / "sim.log"),
         "mission": spawn(mission_cmd, out / "mission.log"),
         # its imports overlap the vehicle's start-up; it connects once this process listens (let_go below)
