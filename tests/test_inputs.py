@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from conftest import run_dotpaint
+from conftest import FIXTURES, run_dotpaint
 from dotpaint.checks import PAD_DIAMETER_M
 from dotpaint.ports import instance_ports
 
@@ -158,3 +158,17 @@ def test_a_missing_signing_key_file_is_one_line_not_a_traceback(tmp_path, comman
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "nokey: cannot read the signing key file" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_the_ground_station_waits_for_the_mission_computer_then_says_so(processes, tmp_path):
+    """Started before `dotpaint mission`, the upload used to go into silence and fail at once."""
+    from dotpaint.px4 import LinkPorts
+    from pymavlink import mavutil
+    processes.start("sim", "sim_bridge", "--lockstep", "--instance", "92", "--state-dir", str(tmp_path / "v"))
+    probe = mavutil.mavlink_connection(f"udpin:127.0.0.1:{LinkPorts.for_instance(92).gcs_remote}")
+    assert probe.recv_match(type="HEARTBEAT", blocking=True, timeout=30) is not None  # the vehicle is up
+    probe.close()
+    proc = subprocess.run([sys.executable, "-m", "tools.gcs", "--instance", "92", "--drawing",
+                           str(FIXTURES / "three_dots.csv"), "--wait-mission", "1"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "no mission computer (component 191)" in proc.stderr

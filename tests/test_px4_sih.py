@@ -75,7 +75,9 @@ def test_mission_computer_flies_px4_sih_takeoff_offboard_return_land(tmp_path):
     client = Client(ports.api_remote)
     try:
         client.until(lambda: client.vehicle.heartbeat_seen, "PX4's heartbeat")
+        client.until(lambda: client.vehicle.position_rho_m is not None, "a local position")
         client.act(client.actions.arm, ActionName.ARM)
+        home = client.vehicle.position_rho_m.copy()  # where it armed: PX4's home (its local origin is where EKF2 began)
         client.act(client.actions.takeoff, ActionName.TAKEOFF)
         client.until(lambda: client.vehicle.position_rho_m is not None and client.vehicle.position_rho_m[2] > 1.5,
                      "2 m after take-off")
@@ -88,7 +90,7 @@ def test_mission_computer_flies_px4_sih_takeoff_offboard_return_land(tmp_path):
         client.act(client.actions.return_home, ActionName.RETURN)
         client.until(lambda: not client.vehicle.armed and client.vehicle.landed_state == LANDED_ON_GROUND,
                      "landed and disarmed after Return")
-        assert math.hypot(*client.vehicle.position_rho_m[:2]) < 1.0  # back home
+        assert math.hypot(*(client.vehicle.position_rho_m[:2] - home[:2])) < 1.0  # back home
     finally:
         client.link.close()
         px4.stop()

@@ -43,6 +43,24 @@ def connect(url: str, timeout_s: float = 30.0, signing_key: bytes | None = None)
     return conn
 
 
+def wait_for_mission_computer(conn, url: str, timeout_s: float) -> None:
+    """Until the mission computer answers: a ground station started before it used to send its upload into
+    silence and fail at once.  Asked with a command addressed to it (REQUEST_MESSAGE, any answer will do), which
+    an autopilot routes to the component; real PX4 does not pass the companion's HEARTBEAT on to the GCS link."""
+    deadline = time.monotonic() + timeout_s
+    next_ask = 0.0
+    while time.monotonic() < deadline:
+        if time.monotonic() >= next_ask:
+            conn.mav.command_long_send(AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                       mavlink.MAVLINK_MSG_ID_HEARTBEAT, 0, 0, 0, 0, 0, 0)
+            next_ask = time.monotonic() + 0.5
+        ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.1)
+        if ack is not None and ack.get_srcComponent() == MISSION_COMPUTER_COMPID:
+            return
+    raise GcsError(f"no mission computer (component {MISSION_COMPUTER_COMPID}) heard on {url} within "
+                   f"{timeout_s:g} s: is dotpaint mission running?")
+
+
 def upload_drawing(conn, dots, target_component: int = MISSION_COMPUTER_COMPID) -> None:
     """Mission-protocol upload of ``dots``; raises GcsError on refusal or silence.  An upload the
     receiver cancelled (its re-requests went unanswered) is started again, UPLOAD_ATTEMPTS in all."""
@@ -125,6 +143,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--drawing", default=str(default_drawing_path()), help="drawing CSV (x_m,z_m)")
     p.add_argument("--no-start", action="store_true", help="upload only")
     p.add_argument("--follow", action="store_true", help="print progress until every dot is painted")
+    p.add_argument("--wait-mission", type=float, default=30.0, metavar="S",
+                   help="wait up to S wall-clock seconds for the mission computer to be heard before the upload")
     p.add_argument("--wait-for-go", action="store_true",
                    help="read a line from stdin before connecting (a launcher starts the ground station with the "
                         "vehicle, so that its start-up overlaps theirs, and lets it go when it listens)")
@@ -144,6 +164,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.wait_for_go:
             sys.stdin.readline()
         conn = connect(args.url, signing_key=read_key_file(args.signing_key) if args.signing_key else None)
+        wait_for_mission_computer(conn, args.url, args.wait_mission)
         upload_drawing(conn, dots)
         print(f"uploaded {len(dots)} dots from {args.drawing}", flush=True)
         if not args.no_start:
