@@ -214,14 +214,12 @@ class MissionComputer:
         if now_s - self._last_heartbeat_vehicle >= HEARTBEAT_S:
             self._last_heartbeat_vehicle = now_s
             self._heartbeat()
-        odometry = self.localization.odometry(now_s) if self.localization is not None else None
-        if odometry is not None:
-            self.link.send(odometry)
+        self._stream_pose(now_s)
         self._send_setpoint(now_s, setpoint)  # last: in lockstep it closes the frame
 
     def _stream_pose(self, now_s: float) -> None:
-        """Before the mission, on the wall clock: our pose still goes to the autopilot (vo), as a VIO companion
-        streams it, so that its estimator has converged by the time we ask it to arm (PX4 refuses before)."""
+        """Our pose for the autopilot (vo): in every tick, and before the mission on the wall clock too, as a VIO
+        companion streams it, so that its estimator has converged when we ask it to arm (PX4 refuses before)."""
         odometry = self.localization.odometry(now_s) if self.localization is not None else None
         if odometry is not None:
             self.link.send(odometry)

@@ -51,7 +51,6 @@ class Px4Process:
         """``params``: set after the airframe's defaults (PX4's PX4_PARAM_<name> environment, rcS); ``model``:
         the airframe (:data:`SIH_MODEL`: PX4's own physics, no simulator connection)."""
         work_dir = work_dir.resolve()  # PX4 changes into rootfs/ before it reads etc/
-        self.work_dir = work_dir
         romfs, bin_dir, rootfs = work_dir / "etc", work_dir / "bin", work_dir / "rootfs"
         if romfs.exists():
             shutil.rmtree(romfs)  # the overlay is rebuilt at every start: the build may have changed
@@ -80,9 +79,6 @@ class Px4Process:
                 os.killpg(self.proc.pid, signal.SIGKILL)
                 self.proc.wait()
         self._log.close()
-
-    def ulog_files(self) -> list[Path]:
-        return sorted((self.work_dir / "rootfs" / "log").rglob("*.ulg"))
 
 
 def _module_links(build_bin: Path, bin_dir: Path) -> None:
