@@ -2,6 +2,17 @@
 
 Produces the :class:`Setpoint` the controller follows each tick.  Times are
 vehicle (simulated) seconds so that every timeout scales with lockstep.
+
+Position loss, as PX4's mode fallback: a mode that needs a local position
+(take-off, offboard, hold, mission, return) whose position has been invalid
+for COM_POS_FS_DELAY falls back to Land, which without a position is PX4's
+Descend (heading held, down at the landing speed; on the wire AUTO.LAND, as PX4
+reports Descend), except that it brakes on the dead-reckoned velocity where
+PX4's Descend only levels: PX4 dead-reckons its position for EKF2_NOAID_TOUT
+(5 s) before it calls it invalid, ours after 0.4 s, and a level descent keeps
+the approach's speed (seen: into the wall, 16 stray marks).  When the position
+is valid again, the mode the vehicle was in comes back (PX4's fallback clears
+with its condition); a mode asked for meanwhile becomes that mode.
 """
 from __future__ import annotations
 
@@ -24,6 +35,8 @@ OFFBOARD_STREAM_MIN_AGE_S = 0.5  # PX4 wants > 2 Hz before switching
 LANDED_ALT_M = 0.3
 IN_AIR_ALT_M = 0.15
 LAND_STILL_TIME_S = 0.5
+BLIND_STILL_MPS = 0.25  # |dead-reckoned vertical speed| of a vehicle that has touched down (its drift is ~0.05/s)
+POSITION_MODES = (Px4Mode.TAKEOFF, Px4Mode.OFFBOARD, Px4Mode.LOITER, Px4Mode.MISSION, Px4Mode.RTL)
 
 
 class LandedState(enum.IntEnum):
@@ -55,6 +68,9 @@ class Commander:
         self.mission_seq = 0
         self.mission_events: list[tuple[str, int]] = []  # ("reached" | "current", seq)
         self._leg_arrived_s: float | None = None
+        self._position_lost_since_s: float | None = None
+        self.fallback_from: Px4Mode | None = None  # the mode a position loss made the vehicle leave
+        self.low_thrust = True  # the last control tick's thrust was low (set by the node): touched down, when blind
 
     # -- commands ----------------------------------------------------------
     def load_mission(self, legs: list[Leg]) -> None:
@@ -107,8 +123,12 @@ class Commander:
             self.status_text(6, "Disarmed")
         self.armed = False
         self._landed_since_s = None
+        self.fallback_from = None
 
     def set_mode(self, now_s: float, mode: Px4Mode) -> int:
+        if self.fallback_from is not None and mode in POSITION_MODES + (Px4Mode.LAND,):
+            self.fallback_from = None if mode == Px4Mode.LAND else mode  # what comes back with the position
+            return ACCEPTED
         if mode == self.mode:
             return ACCEPTED
         if mode == Px4Mode.OFFBOARD and not self._offboard_fresh(now_s, OFFBOARD_STREAM_MIN_AGE_S):
@@ -161,6 +181,7 @@ class Commander:
         self._update_landed(now_s, pose)
         if not self.armed:
             return None
+        self._position_failsafe(now_s, pose)
         if self.mode == Px4Mode.OFFBOARD and not self._offboard_fresh(now_s, self.params["COM_OF_LOSS_T"]):
             self._offboard_lost()
         if self.landed == LandedState.ON_GROUND and self.mode not in (Px4Mode.TAKEOFF, Px4Mode.OFFBOARD,
@@ -201,6 +222,21 @@ class Commander:
         if mode == Px4Mode.TAKEOFF:
             self.hold_ned[2] = self.home_ned[2] - self.params["MIS_TAKEOFF_ALT"]
 
+    def _position_failsafe(self, now_s: float, pose: PoseSample) -> None:
+        if pose.valid:
+            self._position_lost_since_s = None
+            if self.fallback_from is not None:
+                mode, self.fallback_from = self.fallback_from, None
+                self.status_text(5, f"Local position regained: back to {mode.name}")
+                self._enter(mode)
+            return
+        if self._position_lost_since_s is None:
+            self._position_lost_since_s = now_s
+        if self.mode in POSITION_MODES and now_s - self._position_lost_since_s >= self.params["COM_POS_FS_DELAY"]:
+            self.fallback_from = self.mode
+            self.status_text(2, "Failsafe: no local position, descending")
+            self._enter(Px4Mode.LAND)
+
     def _offboard_fresh(self, now_s: float, max_age_s: float) -> bool:
         return self.offboard is not None and now_s - self.offboard.time_s <= max_age_s
 
@@ -212,10 +248,10 @@ class Commander:
 
     def _update_landed(self, now_s: float, pose: PoseSample) -> None:
         alt = self.home_ned[2] - pose.position_ned_m[2]
-        if self.landed == LandedState.ON_GROUND and alt > IN_AIR_ALT_M:
+        if self.landed == LandedState.ON_GROUND and alt > IN_AIR_ALT_M and pose.valid:
             self.landed = LandedState.IN_AIR
             self._landed_since_s = None
-        elif self.landed != LandedState.ON_GROUND and alt < LANDED_ALT_M and abs(pose.velocity_ned_mps[2]) < 0.1 \
+        elif self.landed != LandedState.ON_GROUND and self._touching_down(alt, pose) \
                 and (self.mode in (Px4Mode.LAND, Px4Mode.RTL) or not self.armed):
             if self._still_since_s is None:
                 self._still_since_s = now_s
@@ -225,6 +261,13 @@ class Commander:
                 self.status_text(6, "Landing detected")
         elif self.landed != LandedState.ON_GROUND:
             self._still_since_s = None
+
+    def _touching_down(self, alt_m: float, pose: PoseSample) -> bool:
+        """Low and still; without a position (its height dead-reckoned, drifting) PX4's land detector's
+        test instead: low thrust and no vertical movement."""
+        if not pose.valid:
+            return self.low_thrust and abs(pose.velocity_ned_mps[2]) < BLIND_STILL_MPS
+        return alt_m < LANDED_ALT_M and abs(pose.velocity_ned_mps[2]) < 0.1
 
     def _auto_disarm(self, now_s: float) -> None:
         if self._landed_since_s is not None and self.mode in (Px4Mode.LAND, Px4Mode.RTL) \
@@ -240,6 +283,8 @@ class Commander:
     def _land_step(self, pose: PoseSample) -> Setpoint:
         alt = self.home_ned[2] - pose.position_ned_m[2]
         speed = self.params["MPC_LAND_SPEED"] if alt > 0.6 else 0.3
+        if not pose.valid:  # Descend: no position to hold; brake (dead-reckoned velocity), down at the landing speed
+            return Setpoint(velocity_ned_mps=np.array([0.0, 0.0, speed]), yaw_rad=self.hold_yaw_rad)
         # Hold x, y; descend at the landing speed (the z position term is zero).
         target = np.array([self.hold_ned[0], self.hold_ned[1], pose.position_ned_m[2]])
         return Setpoint(position_ned_m=target, velocity_ned_mps=np.array([0.0, 0.0, speed]), yaw_rad=self.hold_yaw_rad)

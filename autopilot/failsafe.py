@@ -1,7 +1,8 @@
 """The battery failsafe, as PX4's COM_LOW_BAT_ACT: warn at LOW, return (or land) at CRITICAL,
-land at EMERGENCY; a STATUSTEXT at every change of charge state."""
+land at EMERGENCY; a STATUSTEXT at every change of charge state.  And the failure detector."""
 from __future__ import annotations
 
+import math
 from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -35,3 +36,34 @@ class BatteryFailsafe:
             c.set_mode(now_s, Px4Mode.LAND if action == 2 else Px4Mode.RTL)
         elif state == mavlink.MAV_BATTERY_CHARGE_STATE_EMERGENCY and c.mode != Px4Mode.LAND:
             c.set_mode(now_s, Px4Mode.LAND)
+
+
+class FailureDetector:
+    """PX4's failure detector (FD_FAIL_R / FD_FAIL_P): an estimated roll or pitch beyond its limit for its
+    trigger time is a vehicle out of control (flipped, tumbling, lying on its side): the motors are cut.
+    PX4 disarms in the first seconds after arming and terminates later only if CBRK_FLIGHTTERM allows it;
+    for a multicopter both cut the motors, and here they always do (the dotpaint airframe clears the breaker)."""
+
+    def __init__(self, params, commander: Commander, status_text: Callable[[int, str], None]):
+        self.params = params
+        self.commander = commander
+        self.status_text = status_text
+        self._beyond_since_s: dict[str, float] = {}
+
+    def update(self, now_s: float, r_ned_from_frd) -> None:
+        if not self.commander.armed:
+            self._beyond_since_s.clear()
+            return
+        roll, pitch = math.atan2(r_ned_from_frd[2, 1], r_ned_from_frd[2, 2]), -math.asin(
+            max(-1.0, min(1.0, r_ned_from_frd[2, 0])))
+        for axis, angle in (("R", roll), ("P", pitch)):
+            if abs(angle) <= math.radians(self.params[f"FD_FAIL_{axis}"]):
+                self._beyond_since_s.pop(axis, None)
+                continue
+            since_s = self._beyond_since_s.setdefault(axis, now_s)
+            if now_s - since_s >= self.params[f"FD_FAIL_{axis}_TTRI"]:
+                self.status_text(0, f"Critical failure: {'roll' if axis == 'R' else 'pitch'}"
+                                    f" {math.degrees(angle):.0f} deg, motors cut")
+                self.commander.disarm()
+                self._beyond_since_s.clear()
+                return

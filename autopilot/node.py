@@ -21,7 +21,8 @@ from autopilot.control import MulticopterController
 from autopilot.hal import AirframeParams, VehicleHal
 from autopilot.link import LinkConfig, TlogWriter, UdpLink
 from autopilot.airframe import NOMINAL_AIRFRAME
-from autopilot.failsafe import BatteryFailsafe
+from autopilot.failsafe import BatteryFailsafe, FailureDetector
+from autopilot.failure_injection import TYPE_NAMES, UNIT_NAMES, FailureInjector, FaultyHal
 from autopilot.param_service import ParamService
 from autopilot.params import ParamStore
 from autopilot.vision_source import VisionPositionSource
@@ -31,6 +32,7 @@ from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID, Px4Mode
 
 FAILED, UNSUPPORTED = mavlink.MAV_RESULT_FAILED, mavlink.MAV_RESULT_UNSUPPORTED
 IDLE_MOTOR_FRACTION = 0.05
+LOW_THRUST_OF_HOVER = 0.6  # PX4's land detector, hover thrust known: below 60 % of it is low thrust
 FORCE_MAGIC = 21196
 
 class AutopilotNode:
@@ -39,7 +41,8 @@ class AutopilotNode:
                  airframe: AirframeParams = NOMINAL_AIRFRAME):
         """``vision``: take position from external vision (ODOMETRY / VISION_POSITION_ESTIMATE)
         instead of the HAL's pose; then the HAL's pose is never read."""
-        self.hal = hal
+        self.failures = FailureInjector()
+        self.hal = FaultyHal(hal, self.failures)
         self.vision = vision
         self.params = params or ParamStore()
         self.tlog = tlog
@@ -48,11 +51,13 @@ class AutopilotNode:
             for name in state.default_hz:
                 state.reset_stream(name, None)
         self.commander = Commander(self.params, self.status_text)
-        self.telemetry = TelemetryBuilder(hal, self.commander, self.params, lambda: self.pose)
+        self.telemetry = TelemetryBuilder(self.hal, self.commander, self.params, lambda: self.pose)
         self.controller = MulticopterController(airframe, self.params.gains())
         self.param_service = ParamService(self.params, self.send_all,
                                           on_gains=lambda: self.controller.set_gains(self.params.gains()))
         self.battery_failsafe = BatteryFailsafe(self.params, self.commander, self.status_text)
+        self.failure_detector = FailureDetector(self.params, self.commander, self.status_text)
+        self._low_thrust_n = LOW_THRUST_OF_HOVER * airframe.mass_kg * frames.STANDARD_GRAVITY_MPS2
         # One mission store for all links; answers go back on the link that asked.
         self._reply_link: UdpLink | None = None
         self.missions = MissionServer(self._reply, self.links[0].link.mav, mission_exec.item_error,
@@ -144,9 +149,11 @@ class AutopilotNode:
             velocity = (msg.vx, msg.vy, msg.vz)
             if msg.child_frame_id == mavlink.MAV_FRAME_BODY_FRD and all(map(math.isfinite, velocity)):
                 velocity = tuple(frames.quat_wxyz_to_rotmat(np.array(msg.q)) @ np.array(velocity))  # as PX4 does
-            self.vision.on_vision(now_s, (msg.x, msg.y, msg.z), velocity, frames.yaw_of_quat_wxyz(msg.q))
+            measurement = self.failures.vision(((msg.x, msg.y, msg.z), velocity, frames.yaw_of_quat_wxyz(msg.q)))
         else:
-            self.vision.on_vision(now_s, (msg.x, msg.y, msg.z), (math.nan,) * 3, msg.yaw)
+            measurement = self.failures.vision(((msg.x, msg.y, msg.z), (math.nan,) * 3, msg.yaw))
+        if measurement is not None:
+            self.vision.on_vision(now_s, *measurement)
 
     def _setup_signing(self, source: LinkState, msg: mavlink.MAVLink_message) -> None:
         """Accept a new key on this link only while disarmed (PX4); never forwarded."""
@@ -191,12 +198,24 @@ class AutopilotNode:
             result = self._send_requested(source, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
         elif cmd == mavlink.MAV_CMD_MISSION_START:
             result = c.start_mission(now_s, int(p[0]) if p[0] > 0 else 0)
+        elif cmd == mavlink.MAV_CMD_INJECT_FAILURE:
+            result = self._inject_failure(int(p[0]), int(p[1]), int(p[2]))
         elif cmd == mavlink.MAV_CMD_DO_SET_HOME:
             result = FAILED if self.commander.armed else ACCEPTED
             if result == ACCEPTED and p[0] >= 0.5:
                 self.commander.set_home(self.pose.position_ned_m)
         else:
             result = UNSUPPORTED
+        return result
+
+    def _inject_failure(self, unit: int, failure_type: int, instance: int) -> int:
+        if self.params["SYS_FAILURE_EN"] != 1:
+            self.status_text(4, "Failure injection disabled (SYS_FAILURE_EN)")
+            return DENIED
+        result = self.failures.inject(unit, failure_type, instance)
+        if result == ACCEPTED:
+            self.status_text(4, f"Failure injected: {UNIT_NAMES[unit]} {TYPE_NAMES[failure_type]}"
+                                + (f" (instance {instance})" if instance else ""))
         return result
 
     def _set_interval(self, source: LinkState, msg_id: int, interval_us: float) -> int:
@@ -233,12 +252,16 @@ class AutopilotNode:
             self.pose = self.hal.read_pose()
         pose = self.pose
         self.battery_failsafe.update(now_us * 1e-6, self.hal.read_battery().remaining_fraction)
+        self.failure_detector.update(now_us * 1e-6, pose.r_ned_from_frd)
         setpoint = self.commander.step(now_us * 1e-6, pose)
         if setpoint is None:
             self.controller.reset()
             motors = np.full(4, IDLE_MOTOR_FRACTION if self.commander.armed else 0.0)
+            self.commander.low_thrust = True
         else:
-            motors = self.controller.update(dt_s, setpoint, pose, imu.gyro_frd_radps).motors
+            control = self.controller.update(dt_s, setpoint, pose, imu.gyro_frd_radps)
+            motors = control.motors
+            self.commander.low_thrust = control.thrust_n < self._low_thrust_n
         self.hal.write_motors(motors)
         self.missions.poll()  # re-request a lost item, cancel a stalled upload (PX4: every 250 ms)
         self._mission_progress()

@@ -36,6 +36,12 @@ SPECS = [
     ParamSpec("COM_OF_LOSS_T", 1.0, minimum=0.1, maximum=60.0),  # s without offboard setpoints
     ParamSpec("COM_OBL_RC_ACT", 5, INT32, 0, 7),  # offboard loss: 3 Return, 4 Land, 5 Hold (others: Hold)
     ParamSpec("COM_DISARM_LAND", 2.0, minimum=-1.0, maximum=20.0),  # s on ground before auto-disarm; < 0 off
+    ParamSpec("COM_POS_FS_DELAY", 1.0, minimum=0.0, maximum=100.0),  # s of invalid position before its failsafe
+    ParamSpec("FD_FAIL_R", 60.0, minimum=0.0, maximum=180.0),  # deg of roll beyond which the attitude has failed
+    ParamSpec("FD_FAIL_P", 60.0, minimum=0.0, maximum=180.0),  # deg of pitch, likewise
+    ParamSpec("FD_FAIL_R_TTRI", 0.3, minimum=0.02, maximum=5.0),  # s beyond FD_FAIL_R before it counts
+    ParamSpec("FD_FAIL_P_TTRI", 0.3, minimum=0.02, maximum=5.0),
+    ParamSpec("SYS_FAILURE_EN", 0, INT32, 0, 1),  # 1: MAV_CMD_INJECT_FAILURE is obeyed (PX4's `failure` command)
     ParamSpec("BAT_LOW_THR", 0.15, minimum=0.12, maximum=0.5),
     ParamSpec("BAT_CRIT_THR", 0.07, minimum=0.05, maximum=0.25),
     ParamSpec("BAT_EMERGEN_THR", 0.05, minimum=0.03, maximum=0.25),

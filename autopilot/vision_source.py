@@ -5,7 +5,10 @@ VISION_POSITION_ESTIMATE) at >= 30 Hz.  Position and velocity come from the
 latest one, extrapolated to now; attitude from a complementary filter on
 the IMU (gyro integration, roll/pitch from the accelerometer when it sees
 only gravity, yaw from the vision heading).  No vision for ``timeout_s``
-(PX4: ~0.4 s) makes the position invalid.
+(PX4: ~0.4 s) makes the position invalid.  A gap longer than the vision's period
+(``DEAD_RECKON_AFTER_S``) is bridged by dead reckoning from the accelerometer
+(EKF2's inertial prediction without aiding): it drifts, but holds the velocity
+long enough for the position-loss failsafe's descent (:mod:`autopilot.commander`).
 
 On the ground and disarmed, the tilt is checked against the accelerometer: a
 still vehicle whose estimate is more than ``ALIGNED_TILT_RAD`` off is realigned
@@ -37,6 +40,7 @@ COS_ALIGNED_TILT = math.cos(ALIGNED_TILT_RAD)
 STILL_RADPS = 0.05  # gyro magnitude of a vehicle at rest (its noise and turn-on bias are ~0.01)
 AT_REST_ACCEL_MPS2 = 0.5  # |specific force| - g of a vehicle at rest: wider than the filter's gate (a biased
 # accelerometer can sit outside that one for good, and arming must not wait on it)
+DEAD_RECKON_AFTER_S = 0.1  # vision older than this (3-5 of its periods): integrate the IMU instead of extrapolating
 TILT_CHECK_MAX_AGE_S = 0.5  # a tilt check older than this (no still, disarmed sample since) is unknown
 
 
@@ -61,6 +65,7 @@ class VisionPositionSource:
         self._last_imu_us: int | None = None
         self._steps = 0
         self._tilt_checked_us: int | None = None  # the last still, disarmed sample that confirmed the tilt
+        self._dead_reckoned: tuple[np.ndarray, np.ndarray] | None = None  # (position, velocity) NED, vision stale
 
     def on_vision(self, receive_time_s: float, position_ned: Sequence[float], velocity_ned: Sequence[float],
                   yaw_rad: float) -> None:
@@ -71,6 +76,7 @@ class VisionPositionSource:
         # per axis in Python, then one array: numpy's where/isfinite on three numbers cost more (50 Hz)
         self._velocity = np.array([float(v) if math.isfinite(v) else 0.0 for v in velocity_ned])
         self._vision_yaw = yaw_rad
+        self._dead_reckoned = None
         if first:  # align the heading at once, then track it
             roll, pitch, _ = frames.euler_zyx_of_rotmat(self._r)
             self._r = np.array(frames.rotmat_of_euler_zyx(roll, pitch, yaw_rad), float)
@@ -95,6 +101,18 @@ class VisionPositionSource:
         self._steps += 1
         if self._steps % 50 == 0:
             self._r = _orthonormal(self._r)  # rounding creeps in slowly: an SVD now and then is enough
+        age_s = imu.time_us * 1e-6 - self._vision_time_s
+        if self._vision_yaw is not None and age_s > DEAD_RECKON_AFTER_S:
+            self._dead_reckon(accel, dt, age_s)
+
+    def _dead_reckon(self, accel_frd: np.ndarray, dt: float, age_s: float) -> None:
+        """One IMU step of inertial navigation from the last vision fix (extrapolated to where it starts)."""
+        if self._dead_reckoned is None:
+            self._dead_reckoned = (self._position + self._velocity * (age_s - dt), self._velocity.copy())
+        position, velocity = self._dead_reckoned
+        acceleration = self._r @ accel_frd + frames.GRAVITY_NED_MPS2
+        velocity = velocity + acceleration * dt
+        self._dead_reckoned = (position + velocity * dt, velocity)
 
     def _check_tilt(self, imu: ImuSample) -> None:
         """Disarmed: a still sample confirms the tilt, or, the measured up (f/|f|) more than ALIGNED_TILT_RAD
@@ -120,6 +138,9 @@ class VisionPositionSource:
     def pose(self, now_s: float) -> PoseSample:
         age = now_s - self._vision_time_s
         valid = age <= self.timeout_s
+        if self._dead_reckoned is not None:
+            position, velocity = self._dead_reckoned
+            return PoseSample(int(now_s * 1e6), position, velocity, self._r, valid)
         position = self._position + self._velocity * min(max(age, 0.0), self.timeout_s)
         # the velocity and attitude arrays are replaced, never changed in place: the sample may share them (250 Hz)
         return PoseSample(int(now_s * 1e6), position, self._velocity, self._r, valid)

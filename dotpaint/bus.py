@@ -125,6 +125,10 @@ class MissionPhase(enum.StrEnum):
     RETURN = "returning"
     COMPLETE = "complete"
     FAILED = "failed"
+    VEHICLE_LOST = "vehicle_lost"  # disarmed while the mission flew it (the autopilot cut its motors): the run ends
+
+
+FINAL_PHASES = (MissionPhase.COMPLETE, MissionPhase.FAILED, MissionPhase.VEHICLE_LOST)
 
 
 @dataclass
@@ -143,7 +147,7 @@ class MissionStatus:
 
     @property
     def final(self) -> bool:
-        return self.phase in (MissionPhase.COMPLETE, MissionPhase.FAILED)
+        return self.phase in FINAL_PHASES
 
 
 @dataclass

@@ -76,14 +76,14 @@ def check_drawing(path: str | Path, dots: list[Dot], wall: WallGeometry | None, 
 RUN_RECORDS = ("journal.jsonl", "report.json", "dots.csv")  # what a run leaves that a second one must not wipe
 
 
-def check_output_folder(out: Path, overwrite: bool = False) -> None:
+def check_output_folder(out: Path, fresh: bool = False) -> None:
     """``out`` can be written (created if need be; a refusal removes only what it made) and holds no earlier
-    run, unless ``overwrite``: a run on a folder with a journal used to delete it and paint every dot again (on a
+    run, unless ``fresh``: a run on a folder with a journal used to delete it and paint every dot again (on a
     real wall, the dots painted before twice) and to replace the earlier results."""
     earlier = [name for name in RUN_RECORDS if (out / name).exists()]
-    if earlier and not overwrite:
+    if earlier and not fresh:
         raise InputError(f"--out {out}: holds an earlier run ({', '.join(earlier)}): choose another folder, or "
-                         "give --overwrite to start that mission again from its first dot")
+                         "give --fresh to start that mission again from its first dot")
     existed = out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)

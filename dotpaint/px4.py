@@ -84,6 +84,14 @@ class Px4Mode(enum.Enum):
         return cls.from_main_sub((custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF)
 
 
+# MAV_CMD_INJECT_FAILURE's units and types by the names of PX4's ``failure`` command (MAVLink's FAILURE_UNIT_*,
+# FAILURE_TYPE_* values; written here so that this module needs no pymavlink)
+FAILURE_UNITS = {"gyro": 0, "accel": 1, "mag": 2, "baro": 3, "gps": 4, "optical_flow": 5, "vio": 6,
+                 "distance_sensor": 7, "airspeed": 8, "battery": 100, "motor": 101, "servo": 102, "avoidance": 103,
+                 "rc_signal": 104, "mavlink_signal": 105}
+FAILURE_TYPES = {"ok": 0, "off": 1, "stuck": 2, "garbage": 3, "wrong": 4, "slow": 5, "delayed": 6, "intermittent": 7}
+
+
 # SET_POSITION_TARGET_LOCAL_NED type_mask bits (1 = ignore).
 IGNORE_POSITION = 0b111
 IGNORE_VELOCITY = 0b111 << 3

@@ -31,6 +31,10 @@ from mission.plan import PlannedDot
 from mission.sortie import SortieLifecycle
 from mission.vehicle_state import VehicleState, yaw_error_rad
 
+# phases in which the mission flies an armed vehicle: a disarm there is the vehicle lost
+AIRBORNE_PHASES = (MissionPhase.TAKEOFF, MissionPhase.OFFBOARD, MissionPhase.GOTO, MissionPhase.APPROACH,
+                   MissionPhase.RETREAT, MissionPhase.DEPART)
+
 
 class PaintMission(SortieLifecycle):
     """Decides, each tick, what the vehicle does next; every path back into painting starts at the
@@ -59,6 +63,7 @@ class PaintMission(SortieLifecycle):
         self.message = ""
         self._since_s = 0.0
         self._settled_since: float | None = None
+        self._charged_since_s: float | None = None  # on the pad with a fresh pack, waiting for the autopilot's position
         self._aborts_this_dot = 0
         self._abort_checked = False
         self._start_m = 0.0  # where on the approach line the next approach starts (> 0 after a broken-off one)
@@ -138,17 +143,31 @@ class PaintMission(SortieLifecycle):
 
     @property
     def done(self) -> bool:
-        return self.phase in (MissionPhase.COMPLETE, MissionPhase.FAILED)
+        return self.phase in bus.FINAL_PHASES
 
     # -- tick ----------------------------------------------------------------
     def tick(self, now_s: float) -> Setpoint:
         self.actions.poll(now_s)
         if self.lever is not None:
             self.lever.update(now_s, self.vehicle.r_ned_from_frd, self.vehicle.psi_rad)
+        if self.phase in AIRBORNE_PHASES and self._vehicle_lost(now_s):
+            return self._setpoint()
         handler = self._handlers.get(self.phase)
         if handler is not None:
             handler(now_s)
         return self._setpoint()
+
+    def _vehicle_lost(self, now_s: float) -> bool:
+        """Disarmed while flown (a heartbeat's time after the phase began): the autopilot cut the motors (its
+        failure detector, a kill) or something disarmed it; nothing this mission computer can do brings it back."""
+        v = self.vehicle
+        if v.armed or not v.heartbeat_seen or now_s - self._since_s < 1.5:
+            return False
+        self.detector.disarm()
+        self.message = (f"vehicle disarmed in flight ({self.phase.value}, dot {self.current})"
+                        + (f": {v.last_warning}" if v.last_warning else ""))
+        self._enter(MissionPhase.VEHICLE_LOST, now_s)
+        return True
 
     def _tick_goto(self, now_s: float) -> None:
         if self._interrupted(now_s):
@@ -166,13 +185,22 @@ class PaintMission(SortieLifecycle):
         if travelled > self.config.standoff_m + self.config.approach_overshoot_m:
             self.detector.disarm()
             self.fail(now_s, f"no contact for dot {self.current}")
+        elif not self.vehicle.autopilot_has_position(now_s):
+            # the autopilot stopped streaming its position (lost its vision): never fly at the wall on its dead
+            # reckoning; its position-loss failsafe follows within a second, and the mission follows that
+            self.message = f"the autopilot lost its position during dot {self.current}: backing off"
+            self._break_off(now_s)
         elif self._spoiled(travelled, direction):
-            self._aborts_this_dot += 1  # the detector stays armed while backing off (:attr:`_breaking_off`)
-            # back off hard (the waiting point is the hold: the position loop saturates), and fly the last
-            # stretch again from ``retreat_distance_m`` before the touch once past it
-            self._start_m = self.config.standoff_m - self.config.retreat_distance_m
-            self._hold, self._hold_psi_rad = self._waiting_point(), self.estimator.yaw_reference_rad(self._ref())
-            self._enter(MissionPhase.RETREAT, now_s)
+            self._aborts_this_dot += 1
+            self._break_off(now_s)
+
+    def _break_off(self, now_s: float) -> None:
+        """Back off hard (the waiting point is the hold: the position loop saturates), and fly the last stretch
+        again from ``retreat_distance_m`` before the touch once past it; the detector stays armed while backing
+        off (:attr:`_breaking_off`)."""
+        self._start_m = self.config.standoff_m - self.config.retreat_distance_m
+        self._hold, self._hold_psi_rad = self._waiting_point(), self.estimator.yaw_reference_rad(self._ref())
+        self._enter(MissionPhase.RETREAT, now_s)
 
     def _spoiled(self, travelled_m: float, direction: np.ndarray) -> bool:
         """``abort_cross_track_m``: where the pad will cross the wall, the cross-track error and its rate now

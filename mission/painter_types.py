@@ -25,6 +25,7 @@ class PainterConfig:
     return_battery_fraction: float = 0.25  # the reserve: go home for a fresh pack before a dot would take it below
     full_battery_fraction: float = 0.95  # a swapped pack
     swap_timeout_s: float = 900.0  # give up waiting for the crew
+    position_timeout_s: float = 30.0  # give up waiting, on the pad with a fresh pack, for the autopilot's position
     aim_pad: bool = False  # aim the pad, not the centre of gravity, through the attitude (mission/pad_lever.py)
     pad_lever_filter_s: float = 0.5
     # An approach whose pad is farther than ``abort_cross_track_m`` off the line when ``abort_decision_m`` from

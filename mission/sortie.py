@@ -54,6 +54,7 @@ class SortieLifecycle:
             self._arm(now_s)
 
     def _arm(self, now_s: float) -> None:
+        self._charged_since_s = None
         self._enter(MissionPhase.ARM, now_s)
         self.actions.arm(now_s)
 
@@ -160,10 +161,19 @@ class SortieLifecycle:
             self.actions.return_home(now_s)
 
     def _tick_swap(self, now_s: float) -> None:
-        if now_s - self._since_s > self.config.swap_timeout_s:
-            self.fail(now_s, f"no fresh battery after {self.config.swap_timeout_s:.0f} s on the ground")
-        elif self.vehicle.battery_fraction >= self.config.full_battery_fraction:
+        """Arm once the pack is fresh and the autopilot has a position (it refuses to arm without one)."""
+        v = self.vehicle
+        if v.battery_fraction < self.config.full_battery_fraction:
+            self._charged_since_s = None
+            if now_s - self._since_s > self.config.swap_timeout_s:
+                self.fail(now_s, f"no fresh battery after {self.config.swap_timeout_s:.0f} s on the ground")
+        elif v.autopilot_has_position(now_s):
             self._arm(now_s)
+        elif self._charged_since_s is None:
+            self._charged_since_s = now_s
+        elif now_s - self._charged_since_s > self.config.position_timeout_s:
+            self.fail(now_s, f"no position from the autopilot {self.config.position_timeout_s:.0f} s after the "
+                             "swap (its vision lost?)")
 
     def _interrupted(self, now_s: float) -> bool:
         """The autopilot left OFFBOARD by itself (battery failsafe, setpoint loss): follow it."""

@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from dotpaint import frames
 from dotpaint.px4 import Px4Mode
 
@@ -30,6 +32,7 @@ class VehicleState:
     battery_seen: bool = False  # a BATTERY_STATUS arrived (until then the fraction is a guess)
     use_local_position: bool = True  # False: the mission's own localiser sets position and velocity
     attitude_q_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)  # the autopilot's, body FRD to NED
+    last_warning: str = ""  # the autopilot's latest STATUSTEXT of warning severity or worse
     _r_ned_from_frd: np.ndarray | None = field(default=None, repr=False)  # made from it when first asked
 
     @property
@@ -70,6 +73,8 @@ class VehicleState:
             self.battery_seen = True
         elif kind == "HIGHRES_IMU":
             self.time_s = max(self.time_s, msg.time_usec * 1e-6)
+        elif kind == "STATUSTEXT" and msg.severity <= mavlink.MAV_SEVERITY_WARNING:
+            self.last_warning = msg.text
 
     def autopilot_has_position(self, now_s: float) -> bool:
         """PX4 streams LOCAL_POSITION_NED only while its position is valid: arm only then."""

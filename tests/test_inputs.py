@@ -132,7 +132,7 @@ def test_sim_viewer_without_a_display_says_why(tmp_path):
     assert "--viewer needs a display" in proc.stderr and "DISPLAY" in proc.stderr
 
 
-def test_a_second_run_on_the_same_folder_is_refused_unless_overwrite(tmp_path):
+def test_a_second_run_on_the_same_folder_is_refused_unless_fresh(tmp_path):
     """A re-run on a folder with a journal used to delete it and paint the wall again from the first dot."""
     out = tmp_path / "out"
     out.mkdir()

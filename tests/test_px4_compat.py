@@ -323,3 +323,20 @@ def test_tlog_is_readable_by_pymavlink(processes, tmp_path):
     while (m := log.recv_match()) is not None:
         kinds.add(m.get_type())
     assert {"HEARTBEAT", "COMMAND_LONG", "COMMAND_ACK", "AUTOPILOT_VERSION", "ATTITUDE"} <= kinds
+
+
+def test_failure_injection_needs_sys_failure_en_and_a_failed_motor_is_cut_by_the_failure_detector(vehicle):
+    """PX4's ``failure motor off -i 1``: refused until SYS_FAILURE_EN is 1; then the quad flips and the
+    failure detector (FD_FAIL_R / FD_FAIL_P) cuts the motors rather than let it thrash."""
+    c, _ = vehicle
+    motor_off = (mavlink.FAILURE_UNIT_SYSTEM_MOTOR, mavlink.FAILURE_TYPE_OFF, 1)
+    assert c.command(mavlink.MAV_CMD_INJECT_FAILURE, *motor_off) == mavlink.MAV_RESULT_DENIED
+    c.conn.mav.param_set_send(1, 1, b"SYS_FAILURE_EN", struct.unpack("<f", struct.pack("<i", 1))[0],
+                              mavlink.MAV_PARAM_TYPE_INT32)
+    c.wait_msg("PARAM_VALUE", cond=lambda m: m.param_id == "SYS_FAILURE_EN")
+    assert c.command(mavlink.MAV_CMD_INJECT_FAILURE, mavlink.FAILURE_UNIT_SENSOR_GPS,
+                     mavlink.FAILURE_TYPE_OFF) == mavlink.MAV_RESULT_UNSUPPORTED  # no GPS to fail
+    c.arm_and_takeoff()
+    assert c.command(mavlink.MAV_CMD_INJECT_FAILURE, *motor_off) == mavlink.MAV_RESULT_ACCEPTED
+    c.wait(lambda: not c.armed, 10, "the failure detector cutting the motors")
+    assert any(t.startswith("Critical failure: ") for t in c.statustexts), c.statustexts

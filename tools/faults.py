@@ -5,6 +5,9 @@
 - :class:`PhaseFault`: SIGKILL or SIGSTOP a process the first time the
   mission reaches a phase (``kill-mission@approach``, ``stop-mission@retreat:3``,
   ``kill-sim@painting``).
+- :class:`VehicleFault`: a vehicle failure injected the same way, as a ground
+  station does with PX4's ``failure`` command (SYS_FAILURE_EN 1, then
+  MAV_CMD_INJECT_FAILURE): ``fail-vio-off@approach``, ``fail-motor-off@painting:2``.
 - :func:`hostile_datagrams` / :class:`Flood`: malformed, forged and foreign
   MAVLink frames sent at the stack's ports.
 """
@@ -14,6 +17,7 @@ import os
 import select
 import signal
 import socket
+import struct
 import subprocess
 import threading
 import time
@@ -25,8 +29,9 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from dotpaint.bus import MissionPhase
 from dotpaint.mavlink_udp import bind_udp, enable_signing
+from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID, FAILURE_TYPES, FAILURE_UNITS, GCS_COMPID, GCS_SYSID
 
-FAULT_KINDS = ("kill-mission", "stop-mission", "kill-sim")
+FAULT_KINDS = ("kill-mission", "stop-mission", "kill-sim", "fail-UNIT-TYPE")
 FAULT_PHASES = tuple(p.value for p in MissionPhase)
 FOREIGN_SYSID = 66
 
@@ -90,13 +95,15 @@ class PhaseFault:
     fired_at_s: float | None = None  # simulated time of the status that fired it
 
     @classmethod
-    def parse(cls, spec: str) -> "PhaseFault":
+    def parse(cls, spec: str) -> "PhaseFault | VehicleFault":
         kind, _, rest = spec.partition("@")
         phase, _, seconds = rest.partition(":")
-        if kind not in FAULT_KINDS or not phase:
+        if not (kind in FAULT_KINDS or kind.startswith("fail-")) or not phase:
             raise ValueError(f"--fault {spec!r}: expected KIND@PHASE with KIND one of {', '.join(FAULT_KINDS)}")
         if phase not in FAULT_PHASES:  # a misspelt phase would never fire: the run would prove nothing
             raise ValueError(f"--fault {spec!r}: no mission phase {phase!r}; one of {', '.join(FAULT_PHASES)}")
+        if kind.startswith("fail-"):
+            return VehicleFault.parse(spec, kind, phase, seconds)
         try:
             duration = float(seconds) if seconds else (3.0 if kind == "stop-mission" else 0.0)
         except ValueError:
@@ -117,6 +124,61 @@ class PhaseFault:
             os.kill(target.pid, signal.SIGKILL)
             target.wait()  # reaped now: from here on poll() says it is dead, for the next fault too
         return True
+
+
+@dataclass
+class VehicleFault:
+    """``fail-UNIT-TYPE@PHASE[:INSTANCE]`` (PX4's ``failure UNIT -i INSTANCE TYPE``): injected once, at the
+    first status in PHASE, by :attr:`sender` (the run's ground-station link)."""
+
+    kind: str
+    phase: str
+    unit: int
+    failure_type: int
+    instance: int = 0
+    sender: "FailureSender | None" = None
+    fired_at_s: float | None = None
+
+    @classmethod
+    def parse(cls, spec: str, kind: str, phase: str, instance: str) -> "VehicleFault":
+        unit, _, failure_type = kind.removeprefix("fail-").rpartition("-")
+        if unit not in FAILURE_UNITS or failure_type not in FAILURE_TYPES:
+            raise ValueError(f"--fault {spec!r}: expected fail-UNIT-TYPE with UNIT one of {', '.join(FAILURE_UNITS)} "
+                             f"and TYPE one of {', '.join(FAILURE_TYPES)}")
+        if instance and not instance.isdigit():
+            raise ValueError(f"--fault {spec!r}: instance {instance!r} is not a number")
+        return cls(kind, phase, FAILURE_UNITS[unit], FAILURE_TYPES[failure_type], int(instance or 0))
+
+    def maybe_fire(self, phase: str, time_s: float, procs: dict[str, subprocess.Popen]) -> bool:
+        if self.fired_at_s is not None or phase != self.phase or self.sender is None:
+            return False
+        self.fired_at_s = time_s
+        self.sender.inject(self.unit, self.failure_type, self.instance)
+        return True
+
+
+class FailureSender:
+    """A ground station on the autopilot's GCS link: SYS_FAILURE_EN 1, then MAV_CMD_INJECT_FAILURE (fire and
+    forget on loopback; the autopilot's STATUSTEXT and the mission's log say what it did)."""
+
+    def __init__(self, autopilot_port: int, signing_key: bytes | None):
+        self.sock = bind_udp("127.0.0.1", 0, "failure injection")
+        self.addr = ("127.0.0.1", autopilot_port)
+        self.mav = mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+        self.signing_key = signing_key
+
+    def inject(self, unit: int, failure_type: int, instance: int) -> None:
+        if self.signing_key is not None:  # timestamps from now: past the ground station's, on the same stream
+            enable_signing(self.mav, self.signing_key)
+        enabled = struct.unpack("<f", struct.pack("<i", 1))[0]  # an INT32 parameter travels bytewise
+        for msg in (self.mav.param_set_encode(AUTOPILOT_SYSID, AUTOPILOT_COMPID, b"SYS_FAILURE_EN", enabled,
+                                              mavlink.MAV_PARAM_TYPE_INT32),
+                    self.mav.command_long_encode(AUTOPILOT_SYSID, AUTOPILOT_COMPID, mavlink.MAV_CMD_INJECT_FAILURE,
+                                                 0, unit, failure_type, instance, 0, 0, 0, 0)):
+            self.sock.sendto(msg.pack(self.mav), self.addr)
+
+    def close(self) -> None:
+        self.sock.close()
 
 
 def _resume(proc: subprocess.Popen) -> None:

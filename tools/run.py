@@ -12,7 +12,8 @@ Exit status: 0 every planned dot painted exactly once and the mission
 complete; 1 the mission ended otherwise (failed, a dot missed or painted
 twice); 2 bad input or a port in use; 3 the ground station failed; 4 the
 results could not be collected; 5 the simulator died; 6 the mission
-computer died more than ``--max-restarts`` times; 7 ``--timeout``; 130 or
+computer died more than ``--max-restarts`` times; 7 ``--timeout``; 8 the
+vehicle was disarmed in flight (its failure detector cut the motors); 130 or
 143 stopped by SIGINT (Ctrl-C) or SIGTERM, with the results of what was
 painted until then written as for any other ending.
 
@@ -46,13 +47,13 @@ from dotpaint.choices import Autopilot, Estimator, Localization
 from dotpaint.checks import RUN_RECORDS, InputError, check_drawing, check_option, check_output_folder
 from dotpaint.drawing import DrawingError, default_drawing_path, load_drawing
 from dotpaint.lifecycle import LAUNCHER_PID_ENV
-from dotpaint.mavlink_udp import PortInUse
+from dotpaint.mavlink_udp import PortInUse, read_key_file
 from dotpaint.ports import check_free, instance_ports
 from dotpaint.px4 import LinkPorts, Px4NotFound, find_px4_dir
 from dotpaint.scenario import BUILTIN, ScenarioError, load_scenario, scenario_toml
 from dotpaint.wall import PROJECTIONS
 from tools import replay, results, run_report
-from tools.faults import Flood, LossyRelay, PhaseFault
+from tools.faults import FailureSender, Flood, LossyRelay, PhaseFault, VehicleFault
 from tools.provenance import run_provenance
 from tools.recording import BusRecording
 
@@ -63,6 +64,7 @@ STOP_GRACE_S = 5.0
 HOSTILE_RATE_HZ = 5_000
 SIM_DEATH_NOTICE_S = 5.0  # how long the mission computer gets to notice a dead simulator by itself
 EXIT_MISSION, EXIT_INPUT, EXIT_GCS, EXIT_RESULTS, EXIT_SIM_DIED, EXIT_MISSION_DIED, EXIT_TIMEOUT = 1, 2, 3, 4, 5, 6, 7
+EXIT_VEHICLE_LOST = 8  # the vehicle was disarmed in flight (the autopilot's failure detector cut its motors)
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -111,7 +113,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--lockstep-timeout", type=float, metavar="S",
                    help="own autopilot: the world goes on in real time when the mission computer has not answered "
                         "a frame for S wall-clock seconds (default: it waits; 0.5 with a stop-mission fault)")
-    p.add_argument("--overwrite", action="store_true",
+    p.add_argument("--fresh", action="store_true",
                    help="--out holds an earlier run: delete its journal and results and start from the first dot")
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--no-plots", action="store_true",
@@ -122,7 +124,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 class Progress:
     """Follows the mission status on zenoh (and fires the phase faults)."""
 
-    def __init__(self, quiet: bool, faults: list[PhaseFault], procs: dict[str, subprocess.Popen]):
+    def __init__(self, quiet: bool, faults: list[PhaseFault | VehicleFault], procs: dict[str, subprocess.Popen]):
         self.quiet = quiet
         self.faults = faults
         self.procs = procs
@@ -284,7 +286,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         world, wall, faults = check_inputs(args)
         out = Path(args.out)
-        check_output_folder(out, args.overwrite)
+        check_output_folder(out, args.fresh)
         atexit.register(hold_run_lock(out).close)  # held until this process ends
     except (DrawingError, ScenarioError, InputError, PortInUse) as exc:
         print(f"dotpaint run: error: {exc}", file=sys.stderr)
@@ -298,7 +300,7 @@ def main(argv: list[str] | None = None) -> int:
     scenario_file = out / "scenario.toml"  # the one resolved scenario every process reads
     scenario_file.write_text(scenario_toml(world))
     journal = out / "journal.jsonl"
-    for name in RUN_RECORDS:  # only with --overwrite is there one: a new run (its restarts resume the new journal)
+    for name in RUN_RECORDS:  # only with --fresh is there one: a new run (its restarts resume the new journal)
         (out / name).unlink(missing_ok=True)
     signing: list[str] = []
     sim_signing: list[str] = []
@@ -313,6 +315,11 @@ def main(argv: list[str] | None = None) -> int:
         mission_port = free_udp_port()
         relay = LossyRelay(ports.api_remote, mission_port, args.api_loss, args.api_dup, args.seed)
         relay.start()
+    failure_sender = None
+    if any(isinstance(f, VehicleFault) for f in faults):
+        failure_sender = FailureSender(ports.gcs_local, read_key_file(out / "signing.key") if signing else None)
+        for fault in faults:
+            fault.sender = failure_sender
     lockstep = [] if px4 else ["--lockstep"]  # real PX4 keeps its own lockstep with the world
     mission_cmd = ["mission", *lockstep, "--estimator", args.estimator, "--localization", args.localization,
                    "--wall-model", world.wall.model, "--projection", args.projection,
@@ -393,6 +400,8 @@ def main(argv: list[str] | None = None) -> int:
         stop_all(list(procs.values()))
         if relay is not None:
             relay.stop()
+        if failure_sender is not None:
+            failure_sender.close()
         recording.close()
         session.close()
         if px4:  # PX4's own logs, one a sortie, beside the run's recordings
@@ -451,7 +460,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"dotpaint run: mission {state.status.phase}: {state.status.message or 'see report.json'}; "
               f"{report['dots_painted']}/{report['dots_planned']} dots, {report['stray_marks']} stray marks",
               file=sys.stderr)
-        return EXIT_MISSION
+        return EXIT_VEHICLE_LOST if state.status.phase == bus.MissionPhase.VEHICLE_LOST else EXIT_MISSION
     return 0
 
 
