@@ -81,6 +81,10 @@ class Commander:
     def set_home(self, position_ned_m: np.ndarray) -> None:
         self.home_ned = np.array(position_ned_m, float)
 
+    def position_reset(self, jump_ned_m: np.ndarray) -> None:
+        """The estimate jumped (vision back after dead reckoning): the hold point moves with it."""
+        self.hold_ned = self.hold_ned + jump_ned_m
+
     def take_mission_events(self) -> list[tuple[str, int]]:
         """("reached" | "current", seq) since the last call, for MISSION_ITEM_REACHED / MISSION_CURRENT."""
         events, self.mission_events = self.mission_events, []

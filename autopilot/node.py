@@ -57,6 +57,7 @@ class AutopilotNode:
                                           on_gains=lambda: self.controller.set_gains(self.params.gains()))
         self.battery_failsafe = BatteryFailsafe(self.params, self.commander, self.status_text)
         self.failure_detector = FailureDetector(self.params, self.commander, self.status_text)
+        self._position_resets = 0  # the vision source's, as last passed on to the commander
         self._low_thrust_n = LOW_THRUST_OF_HOVER * airframe.mass_kg * frames.STANDARD_GRAVITY_MPS2
         # One mission store for all links; answers go back on the link that asked.
         self._reply_link: UdpLink | None = None
@@ -248,6 +249,9 @@ class AutopilotNode:
         if self.vision is not None:
             self.vision.on_imu(imu, disarmed=not self.commander.armed)
             self.pose = self.vision.pose(now_us * 1e-6)
+            if self.vision.position_resets != self._position_resets:
+                self._position_resets = self.vision.position_resets
+                self.commander.position_reset(self.vision.last_reset_ned_m)
         else:
             self.pose = self.hal.read_pose()
         pose = self.pose

@@ -9,6 +9,9 @@ only gravity, yaw from the vision heading).  No vision for ``timeout_s``
 (``DEAD_RECKON_AFTER_S``) is bridged by dead reckoning from the accelerometer
 (EKF2's inertial prediction without aiding): it drifts, but holds the velocity
 long enough for the position-loss failsafe's descent (:mod:`autopilot.commander`).
+The vision's return after it is a position reset, counted with its jump, as
+EKF2 reports its resets: the commander moves its hold point by the jump
+(PX4's flight tasks do likewise), so that a hold stays where it physically was.
 
 On the ground and disarmed, the tilt is checked against the accelerometer: a
 still vehicle whose estimate is more than ``ALIGNED_TILT_RAD`` off is realigned
@@ -66,6 +69,8 @@ class VisionPositionSource:
         self._steps = 0
         self._tilt_checked_us: int | None = None  # the last still, disarmed sample that confirmed the tilt
         self._dead_reckoned: tuple[np.ndarray, np.ndarray] | None = None  # (position, velocity) NED, vision stale
+        self.position_resets = 0  # vision back after dead reckoning: how many times, and the last jump
+        self.last_reset_ned_m = np.zeros(3)
 
     def on_vision(self, receive_time_s: float, position_ned: Sequence[float], velocity_ned: Sequence[float],
                   yaw_rad: float) -> None:
@@ -76,6 +81,9 @@ class VisionPositionSource:
         # per axis in Python, then one array: numpy's where/isfinite on three numbers cost more (50 Hz)
         self._velocity = np.array([float(v) if math.isfinite(v) else 0.0 for v in velocity_ned])
         self._vision_yaw = yaw_rad
+        if self._dead_reckoned is not None:
+            self.last_reset_ned_m = self._position - self._dead_reckoned[0]
+            self.position_resets += 1
         self._dead_reckoned = None
         if first:  # align the heading at once, then track it
             roll, pitch, _ = frames.euler_zyx_of_rotmat(self._r)

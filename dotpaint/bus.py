@@ -62,6 +62,12 @@ def paint_all_key(vehicle: str) -> str:
     return f"{namespace(vehicle)}/sim/paint"
 
 
+def pad_gap_key(vehicle: str) -> str:
+    """The world asks here (a query, payload: the gap in metres) when the pad first comes that near a wall; the
+    world waits for the answer, so a fault fired then acts at that gap exactly (``dotpaint run --fault X@gapM``)."""
+    return f"{namespace(vehicle)}/sim/pad_gap"
+
+
 @dataclass
 class DotState:
     """One planned dot as the mission computer knows it."""

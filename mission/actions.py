@@ -100,6 +100,11 @@ class VehicleActions:
         self._start(now_s, f"message interval {msg_id}", mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
                     (msg_id, interval_us), None)
 
+    def set_param(self, name: str, value: float) -> None:
+        """PARAM_SET of a REAL32 parameter, best effort: not an action (nothing waits for it)."""
+        self._send(self._mav.param_set_encode(AUTOPILOT_SYSID, AUTOPILOT_COMPID, name.encode(), value,
+                                              mavlink.MAV_PARAM_TYPE_REAL32))
+
     # -- state -----------------------------------------------------------------
     def outcome(self, name: ActionName) -> Outcome | None:
         """The fate of the current action if it is ``name``, else None."""

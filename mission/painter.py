@@ -64,6 +64,7 @@ class PaintMission(SortieLifecycle):
         self._since_s = 0.0
         self._settled_since: float | None = None
         self._charged_since_s: float | None = None  # on the pad with a fresh pack, waiting for the autopilot's position
+        self._short_offboard_loss: bool | None = None  # COM_OF_LOSS_T as last set (None: not yet, by this process)
         self._aborts_this_dot = 0
         self._abort_checked = False
         self._start_m = 0.0  # where on the approach line the next approach starts (> 0 after a broken-off one)
@@ -386,6 +387,11 @@ class PaintMission(SortieLifecycle):
     def _enter(self, phase: MissionPhase, now_s: float) -> None:
         self.phase = phase
         self._since_s = now_s
+        short = phase == MissionPhase.APPROACH  # the pad's last metre to the wall
+        if short != self._short_offboard_loss and phase not in (MissionPhase.WAIT_DRAWING, MissionPhase.READY):
+            self._short_offboard_loss = short
+            self.actions.set_param("COM_OF_LOSS_T", self.config.contact_offboard_loss_s if short
+                                   else self.config.offboard_loss_s)
         self.publish_status(now_s)
 
     def publish_status(self, now_s: float) -> None:

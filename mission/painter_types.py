@@ -13,6 +13,11 @@ from dotpaint.airframe import PAD_DIAMETER_M
 class PainterConfig:
     standoff_m: float = 1.0  # Delta: waiting point distance before the target
     approach_speed_mps: float = 0.3
+    # COM_OF_LOSS_T while flying at the wall, and otherwise (PX4's default): a mission computer that stalls there
+    # leaves the approach's velocity setpoint pushing for this long before the autopilot holds (seen at 1 s: the
+    # pad bounced along the wall, a dot painted twice)
+    contact_offboard_loss_s: float = 0.2
+    offboard_loss_s: float = 1.0
     hold_gain_per_s: float = 1.5  # x/z correction while approaching
     arrive_tolerance_m: float = 0.05
     arrive_speed_mps: float = 0.08

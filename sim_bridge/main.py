@@ -99,6 +99,7 @@ class SimRunner(WorldHost):
             if not self.args.lockstep:
                 self.node.flush()  # interactive clients get telemetry at once
             self.publish_paint(self.vehicle.step(CONTROL_DT_S))
+            self.watch_pad_gap()
         self.log_flight(self.node.pose, self.node.commander.armed, self.node.commander.mode.name)
 
     def _dispatch_link(self, state: LinkState) -> None:

@@ -79,6 +79,7 @@ class Px4Host(WorldHost):
             self.vehicle.write_motors(controls[:4] if self.link.armed else (0.0,) * 4)
             self.crew.step(self.link.armed)
             self.publish_paint(self.vehicle.step(CONTROL_DT_S))
+            self.watch_pad_gap()
             self.log_flight(self.vehicle.true_pose_ned(), self.link.armed, "px4")
             self._step += 1
             ahead = (self.vehicle.time_s() - start_sim) / self.args.speed - (time.monotonic() - start_wall)

@@ -143,6 +143,11 @@ class SimVehicle:
             self._pose = self.true_pose_ned()
         return events
 
+    def pad_gap_m(self) -> float:
+        """The pad's distance to the nearest wall segment (negative: pressed into it); 1 m or more: far."""
+        return min((mujoco.mj_geomDistance(self.model, self.data, self._pad, wall, 1.0, None) for wall in self._walls),
+                   default=1.0)
+
     def _pad_contact_w(self) -> tuple[np.ndarray | None, str, float]:
         """Where the pad touches a wall segment, that segment's geom name and the normal force."""
         d = self.data

@@ -23,6 +23,7 @@ from sim_bridge.tracker_link import TrackerLink
 from sim_bridge.vehicle import SimVehicle
 from sim_bridge.vo import VoParams
 
+PAD_GAP_ANSWER_S = 5.0  # how long the world waits for whoever asked for a pad-gap alarm
 
 class WorldHost:
     def __init__(self, args: argparse.Namespace, session: zenoh.Session, ground_truth_source: bool,
@@ -46,6 +47,7 @@ class WorldHost:
         self.flight_log = FlightLog(args.flight_log) if args.flight_log is not None else None
         self.session = session
         session.declare_queryable(bus.paint_all_key(args.vehicle), self._on_paint_query)
+        self._gap_alarms_m = sorted(args.pad_gap_alarm, reverse=True)  # still to ring, the widest first
 
     def status_text(self, severity: int, text: str) -> None:
         """What the world tells the operator (the crew's swap): a flight controller's STATUSTEXT where it has one."""
@@ -69,6 +71,16 @@ class WorldHost:
             mark.drone_rho = self._truth_rho(self.vehicle.true_pose_w()[0])
         for mark in paint.final:
             self.session.put(bus.paint_mark_key(self.args.vehicle, mark.mark), bus.encode(self._mark_payload(mark)))
+
+    def watch_pad_gap(self) -> None:
+        """``--pad-gap-alarm``: the first time the pad comes within a gap, ask on :func:`bus.pad_gap_key` and
+        wait for the answer (at most ``PAD_GAP_ANSWER_S``), simulated time standing still meanwhile."""
+        if not self._gap_alarms_m or self.vehicle.pad_gap_m() > self._gap_alarms_m[0]:
+            return
+        gap_m = self._gap_alarms_m.pop(0)
+        for _reply in self.session.get(bus.pad_gap_key(self.args.vehicle), payload=f"{gap_m}",
+                                       timeout=PAD_GAP_ANSWER_S):
+            pass
 
     def log_flight(self, autopilot_pose: PoseSample, armed: bool, mode: str) -> None:
         if self.flight_log is None or not self.flight_log.due(self.vehicle.time_s()):

@@ -127,3 +127,21 @@ def test_the_failure_injector_fails_what_it_supports_and_refuses_the_rest():
     assert failures.vision(vision) is None
     failures.inject(mavlink.FAILURE_UNIT_SENSOR_VIO, mavlink.FAILURE_TYPE_OK, 0)
     assert failures.vision(vision) == vision
+
+
+def test_the_vision_back_after_dead_reckoning_is_a_reset_that_moves_the_hold_with_it():
+    """As EKF2's reset deltas and PX4's flight tasks: a hold stays where it physically was."""
+    source = VisionPositionSource()
+    g = frames.STANDARD_GRAVITY_MPS2
+    still = np.array([0.0, 0.0, -g])
+    for k in range(200):  # vision for the first 0.2 s, then 0.6 s without
+        if k < 50:
+            source.on_vision(k * TICK_S, (0.0, 0.0, -1.0), (0.0, 0.0, 0.0), 0.0)
+        source.on_imu(ImuSample(int(k * TICK_S * 1e6), still, np.zeros(3)))
+    assert source.position_resets == 0
+    source.on_vision(200 * TICK_S, (0.05, 0.0, -1.0), (0.0, 0.0, 0.0), 0.0)  # 5 cm off the dead reckoning
+    assert source.position_resets == 1 and source.last_reset_ned_m == pytest.approx([0.05, 0.0, 0.0], abs=1e-6)
+    c, _ = flying_commander(Px4Mode.LOITER)
+    hold = c.hold_ned.copy()
+    c.position_reset(source.last_reset_ned_m)
+    assert c.hold_ned == pytest.approx(hold + [0.05, 0.0, 0.0])

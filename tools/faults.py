@@ -4,7 +4,8 @@
   mission computer that drops and duplicates datagrams (seeded).
 - :class:`PhaseFault`: SIGKILL or SIGSTOP a process the first time the
   mission reaches a phase (``kill-mission@approach``, ``stop-mission@retreat:3``,
-  ``kill-sim@painting``).
+  ``kill-sim@painting``), or the pad first comes within M metres of the wall
+  (``stop-mission@gap0.02:1.5``: the world waits until the fault has fired).
 - :class:`VehicleFault`: a vehicle failure injected the same way, as a ground
   station does with PX4's ``failure`` command (SYS_FAILURE_EN 1, then
   MAV_CMD_INJECT_FAILURE): ``fail-vio-off@approach``, ``fail-motor-off@painting:2``.
@@ -100,8 +101,11 @@ class PhaseFault:
         phase, _, seconds = rest.partition(":")
         if not (kind in FAULT_KINDS or kind.startswith("fail-")) or not phase:
             raise ValueError(f"--fault {spec!r}: expected KIND@PHASE with KIND one of {', '.join(FAULT_KINDS)}")
-        if phase not in FAULT_PHASES:  # a misspelt phase would never fire: the run would prove nothing
-            raise ValueError(f"--fault {spec!r}: no mission phase {phase!r}; one of {', '.join(FAULT_PHASES)}")
+        if phase.startswith("gap"):
+            phase = f"gap{_gap_m(spec, phase):g}"
+        elif phase not in FAULT_PHASES:  # a misspelt phase would never fire: the run would prove nothing
+            raise ValueError(f"--fault {spec!r}: no mission phase {phase!r}; one of {', '.join(FAULT_PHASES)}, "
+                             "or gapM (the pad M metres from the wall)")
         if kind.startswith("fail-"):
             return VehicleFault.parse(spec, kind, phase, seconds)
         try:
@@ -179,6 +183,21 @@ class FailureSender:
 
     def close(self) -> None:
         self.sock.close()
+
+
+def gap_alarms_m(faults: list["PhaseFault | VehicleFault"]) -> list[float]:
+    """The pad gaps the world must ask at (``--pad-gap-alarm``), one each."""
+    return sorted({float(f.phase[3:]) for f in faults if f.phase.startswith("gap")})
+
+
+def _gap_m(spec: str, phase: str) -> float:
+    try:
+        gap_m = float(phase[3:])
+    except ValueError:
+        raise ValueError(f"--fault {spec!r}: {phase[3:]!r} is not a gap in metres") from None
+    if not 0.0 < gap_m < 1.0:
+        raise ValueError(f"--fault {spec!r}: the gap must be within 0..1 m")
+    return gap_m
 
 
 def _resume(proc: subprocess.Popen) -> None:

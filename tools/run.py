@@ -53,7 +53,7 @@ from dotpaint.px4 import LinkPorts, Px4NotFound, find_px4_dir
 from dotpaint.scenario import BUILTIN, ScenarioError, load_scenario, scenario_toml
 from dotpaint.wall import PROJECTIONS
 from tools import replay, results, run_report
-from tools.faults import FailureSender, Flood, LossyRelay, PhaseFault, VehicleFault
+from tools.faults import FailureSender, Flood, LossyRelay, PhaseFault, VehicleFault, gap_alarms_m
 from tools.provenance import run_provenance
 from tools.recording import BusRecording
 
@@ -135,6 +135,14 @@ class Progress:
 
     def on_estimate(self, sample: zenoh.Sample) -> None:
         self.estimates.append(bus.decode(bus.WallEstimate, sample.payload.to_string()))
+
+    def on_pad_gap(self, query: zenoh.Query) -> None:
+        """The world asks, and waits, as the pad first comes within a gap: the gap's faults fire before it goes on."""
+        phase = f"gap{float(query.payload.to_string()):g}"
+        for fault in self.faults:
+            if fault.maybe_fire(phase, self.status.time_s if self.status else 0.0, self.procs):
+                print(f"\ndotpaint run: fault {fault.kind}@{fault.phase}", file=sys.stderr)
+        query.reply(query.key_expr, "fired")
 
     def on_status(self, sample: zenoh.Sample) -> None:
         status = bus.decode(bus.MissionStatus, sample.payload.to_string())
@@ -335,6 +343,7 @@ def main(argv: list[str] | None = None) -> int:
                       "--instance", str(args.instance), "--state-dir", str(out / "vehicle"),
                       "--flight-log", str(out / "flight.csv"),
                       "--localization", args.localization, *sim_signing,
+                      *[a for gap_m in gap_alarms_m(faults) for a in ("--pad-gap-alarm", str(gap_m))],
                       *(["--lockstep-timeout", str(lockstep_timeout)] if lockstep_timeout and not px4 else [])],
                      out / "sim.log"),
         "mission": spawn(mission_cmd, out / "mission.log"),
@@ -351,6 +360,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         session.declare_subscriber(bus.status_key(vehicle), progress.on_status)
         session.declare_subscriber(bus.estimate_key(vehicle), progress.on_estimate)
+        session.declare_queryable(bus.pad_gap_key(vehicle), progress.on_pad_gap)
         outcome = wait_for_zenoh(session, vehicle, procs, stop)  # every status from the first on reaches us
         if outcome is not None:
             return outcome[0]
