@@ -14,13 +14,13 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import BinaryIO
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from dotpaint.mavlink_udp import (Payload, bind_udp, enable_signing, new_parser, pack_message, parse_datagram,
                                   receive_all)
 from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID
+from dotpaint.records import RecordFile
 
 UNSIGNED_ALLOWED = frozenset({mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
 
@@ -39,7 +39,7 @@ class LinkConfig:
 class TlogWriter:
     """MAVProxy's .tlog: each message preceded by its time, big-endian uint64 microseconds since 1970."""
 
-    def __init__(self, file: BinaryIO, time_us):
+    def __init__(self, file: RecordFile, time_us):
         self.file = file
         self.time_us = time_us
 

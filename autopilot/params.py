@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from autopilot.control import ControlGains
+from dotpaint.records import say
 
 REAL32 = 9  # MAV_PARAM_TYPE_REAL32
 INT32 = 6  # MAV_PARAM_TYPE_INT32
@@ -99,8 +100,11 @@ class ParamStore:
         if self.path is not None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             tmp = self.path.with_suffix(".tmp")
-            tmp.write_text(json.dumps(self.values, indent=1, sort_keys=True))
-            os.replace(tmp, self.path)  # never a half-written file
+            try:
+                tmp.write_text(json.dumps(self.values, indent=1, sort_keys=True))
+                os.replace(tmp, self.path)  # never a half-written file
+            except OSError as exc:  # a full disk: the value holds until the vehicle restarts
+                say(f"{self.path}: {exc.strerror or exc}: {name} not saved")
         return True
 
     def gains(self) -> ControlGains:

@@ -132,9 +132,10 @@ class MissionPhase(enum.StrEnum):
     COMPLETE = "complete"
     FAILED = "failed"
     VEHICLE_LOST = "vehicle_lost"  # disarmed while the mission flew it (the autopilot cut its motors): the run ends
+    STORAGE_FAILED = "storage_failed"  # the journal could not be written: painting stopped, the vehicle brought home
 
 
-FINAL_PHASES = (MissionPhase.COMPLETE, MissionPhase.FAILED, MissionPhase.VEHICLE_LOST)
+FINAL_PHASES = (MissionPhase.COMPLETE, MissionPhase.FAILED, MissionPhase.VEHICLE_LOST, MissionPhase.STORAGE_FAILED)
 
 
 @dataclass

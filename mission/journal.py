@@ -7,16 +7,22 @@ restarted on the same journal resumes at the first unpainted dot and
 re-feeds the recorded contacts to its estimator in their order, so the
 estimate is the one it had.  A line is written before the frame that
 produced it is answered; in lockstep the vehicle does not move on until
-then, so a kill loses nothing that happened.
+then, so a kill loses nothing that happened.  A write that fails (no space,
+read-only, an I/O error), or leaves less than ``RESERVE_BYTES`` on the disk,
+is a journal failure: the painter stops painting and brings the vehicle home.
 """
 from __future__ import annotations
 
+import errno
 import json
 import os
+import shutil
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from dotpaint import bus
+
+RESERVE_BYTES = 64 * 1024  # a journal needs a few hundred bytes a dot; the recordings beside it fill a disk fast
 
 
 @dataclass
@@ -31,6 +37,7 @@ class Journal:
     def __init__(self, path: Path):
         self.path = path
         self._file = None
+        self.failure: OSError | None = None  # why the last write failed
 
     def load(self) -> JournalState | None:
         """The state recorded so far; None if there is no journal yet.  Raises on a corrupt line.
@@ -99,26 +106,38 @@ class Journal:
             raise ValueError(f"{self.path}:{line_no}: unknown journal record type {kind!r}")
         return state
 
-    def write_plan(self, dots: list[bus.DotState], item_seqs: list[int | None]) -> None:
-        self._write({"type": "plan", "dots": [asdict(d) for d in dots], "item_seqs": item_seqs})
+    def write_plan(self, dots: list[bus.DotState], item_seqs: list[int | None]) -> bool:
+        return self._write({"type": "plan", "dots": [asdict(d) for d in dots], "item_seqs": item_seqs})
 
-    def write_dot(self, dot: bus.DotState) -> None:
-        self._write({"type": "dot", **asdict(dot)})
+    def write_dot(self, dot: bus.DotState) -> bool:
+        return self._write({"type": "dot", **asdict(dot)})
 
-    def write_sortie(self, sortie: int) -> None:
-        self._write({"type": "sortie", "sortie": sortie})
+    def write_sortie(self, sortie: int) -> bool:
+        return self._write({"type": "sortie", "sortie": sortie})
 
-    def _write(self, record: dict) -> None:
-        if self._file is None:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._file = open(self.path, "a", encoding="utf-8")
-        self._file.write(json.dumps(record) + "\n")
-        self._file.flush()
-        os.fsync(self._file.fileno())
+    def _write(self, record: dict) -> bool:
+        """False if the line could not be made durable (no space, read-only, I/O error: :attr:`failure`); a
+        torn line it may leave is cut by the next :meth:`load`, as a kill's."""
+        try:
+            if self._file is None:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                self._file = open(self.path, "a", encoding="utf-8")
+            self._file.write(json.dumps(record) + "\n")
+            self._file.flush()
+            os.fsync(self._file.fileno())
+            if shutil.disk_usage(self.path.parent).free < RESERVE_BYTES:  # this line is safe, the next may not be
+                raise OSError(errno.ENOSPC, f"under {RESERVE_BYTES // 1024} KiB left on its disk")
+            return True
+        except OSError as exc:
+            self.failure = exc
+            return False
 
     def close(self) -> None:
         if self._file is not None:
-            self._file.close()
+            try:
+                self._file.close()
+            except OSError:
+                pass  # the failure was reported when the write failed
 
 
 def _check_dot(where: str, dot: bus.DotState, planned: int, expected_index: int | None = None) -> None:

@@ -64,6 +64,7 @@ class PaintMission(SortieLifecycle):
         self._since_s = 0.0
         self._settled_since: float | None = None
         self._charged_since_s: float | None = None  # on the pad with a fresh pack, waiting for the autopilot's position
+        self._end_phase = MissionPhase.COMPLETE  # what landing after the last return makes of the mission
         self._short_offboard_loss: bool | None = None  # COM_OF_LOSS_T as last set (None: not yet, by this process)
         self._aborts_this_dot = 0
         self._abort_checked = False
@@ -118,9 +119,9 @@ class PaintMission(SortieLifecycle):
             return False
         if self.phase != MissionPhase.READY:
             return True  # a repeated start (its first ACK was lost) is the same start
-        if self.journal is not None:
-            self.journal.write_plan(self.states, [d.item_seq for d in self.plan])
         self._enter(MissionPhase.CONFIGURE, now_s)
+        if self.journal is not None and not self.journal.write_plan(self.states, [d.item_seq for d in self.plan]):
+            self._journal_failed(now_s)
         return True
 
     def imu(self, time_s: float, accel_y_frd_mps2: float) -> None:
@@ -314,8 +315,7 @@ class PaintMission(SortieLifecycle):
         state.contact_time_s = time_s
         state.contact_psi_rad = float(self.vehicle.psi_rad)
         state.sortie = self.sortie
-        if self.journal is not None:
-            self.journal.write_dot(state)  # before this frame is answered
+        journaled = self.journal is None or self.journal.write_dot(state)  # before this frame is answered
         # Back off along the line flown, keeping the yaw of the touch: turning with the pad on the
         # wall swings it back in (a second mark).  Commanded at once, before anything else is done
         # with the contact: a mission computer that stalls now must not leave the vehicle pushing.
@@ -332,6 +332,8 @@ class PaintMission(SortieLifecycle):
         if dot.item_seq is not None:
             self.reached.append(dot.item_seq)
         self._enter(MissionPhase.RETREAT, time_s)
+        if not journaled:
+            self._journal_failed(time_s, dot.ref_w)  # a dot not journaled could be painted twice: stop
 
     def _back_off_m(self) -> float:
         """How far to back off from a touch before heading for the next dot: ``retreat_distance_m`` once two
@@ -377,6 +379,18 @@ class PaintMission(SortieLifecycle):
                                                 - self.config.retreat_distance_m * back)
             return self._configure_hold
         return Setpoint(self.vehicle.psi_rad, position_rho_m=self.vehicle.position_rho_m.copy())
+
+    def _journal_failed(self, now_s: float, beside_ref_w: np.ndarray | None = None) -> None:
+        """No durable record of what is painted: stop painting, bring the vehicle home (away from the wall first
+        when it is beside the dot ``beside_ref_w``), end STORAGE_FAILED once it is down (:meth:`_tick_return`)."""
+        exc = self.journal.failure
+        self.message = f"journal {self.journal.path}: {exc.strerror or exc}: painting stopped"
+        self._end_phase = MissionPhase.STORAGE_FAILED
+        self.detector.disarm()
+        if beside_ref_w is not None:
+            self._leave_wall(now_s, beside_ref_w, MissionPhase.RETURN)
+        else:
+            self._go_home(now_s, MissionPhase.RETURN)
 
     def fail(self, now_s: float, why: str) -> None:
         self.message = why

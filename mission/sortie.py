@@ -73,8 +73,9 @@ class SortieLifecycle:
             if self.odometry_resets and self.sortie > 0:
                 self.estimator.new_frame()  # the tracker re-initialised at this arming: a new R_rho
             self.sortie += 1
-            if self.journal is not None:
-                self.journal.write_sortie(self.sortie)
+            if self.journal is not None and not self.journal.write_sortie(self.sortie):
+                self._journal_failed(now_s)
+                return
         self._enter(MissionPhase.TAKEOFF, now_s)
         self.actions.takeoff(now_s)
 
@@ -198,6 +199,6 @@ class SortieLifecycle:
         if self.actions.outcome(ActionName.RETURN) in (Outcome.REFUSED, Outcome.NO_ANSWER):
             self.fail(now_s, self.actions.current.describe())
         elif not v.armed and v.landed_state == LANDED_ON_GROUND:
-            self._enter(MissionPhase.COMPLETE, now_s)
+            self._enter(self._end_phase, now_s)
         else:
             self._keep_returning(now_s)

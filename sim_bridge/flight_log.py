@@ -10,12 +10,13 @@ import numpy as np
 from autopilot.hal import PoseSample
 from dotpaint import frames
 from dotpaint.flight_log import COLUMNS, PERIOD_S
+from dotpaint.records import RecordFile
 
 
 class FlightLog:
     def __init__(self, path: Path):
         path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(path, "w", newline="", encoding="utf-8")
+        self._file = RecordFile(path)  # a full disk stops the record, not the flight
         self._writer = csv.writer(self._file)
         self._writer.writerow(COLUMNS)
         self._next_s = 0.0

@@ -35,6 +35,7 @@ from dotpaint.lifecycle import freeze_startup_heap
 from dotpaint.mavlink_udp import PortInUse
 from dotpaint.ports import Port, check_free
 from dotpaint.px4 import MISSION_COMPUTER_COMPID
+from dotpaint.records import RecordFile
 from sim_bridge.cli import parse_args
 from sim_bridge.vehicle import CONTROL_DT_S
 from sim_bridge.world_host import WorldHost
@@ -55,7 +56,7 @@ class SimRunner(WorldHost):
         if args.tlog is not None:
             args.tlog.parent.mkdir(parents=True, exist_ok=True)
             start_us = int(time.time() * 1e6)  # the log's timeline: wall clock at start + simulated time
-            tlog = TlogWriter(open(args.tlog, "wb"), lambda: start_us + self.vehicle.time_us())
+            tlog = TlogWriter(RecordFile(args.tlog, binary=True), lambda: start_us + self.vehicle.time_us())
         params = ParamStore(args.state_dir / "params.json")
         self.node = AutopilotNode(self.vehicle, args.links, params, tlog,
                                   VisionPositionSource() if vo_mode else None)

@@ -14,19 +14,19 @@ from pathlib import Path
 import zenoh
 
 from dotpaint import bus
+from dotpaint.records import RecordFile
 
 
 class BusRecording:
     def __init__(self, session: zenoh.Session, vehicle: str, path: Path):
-        self._file = open(path, "w", encoding="utf-8")
+        self._file = RecordFile(path)  # a full disk stops the recording, not the run
         self._lock = threading.Lock()  # zenoh calls back from its own threads
         self._subscriber = session.declare_subscriber(f"{bus.namespace(vehicle)}/**", self._on_sample)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         line = json.dumps({"key": str(sample.key_expr), "value": json.loads(sample.payload.to_string())})
         with self._lock:
-            if not self._file.closed:
-                self._file.write(line + "\n")
+            self._file.write(line + "\n")
 
     def close(self) -> None:
         self._subscriber.undeclare()

@@ -13,7 +13,8 @@ complete; 1 the mission ended otherwise (failed, a dot missed or painted
 twice); 2 bad input or a port in use; 3 the ground station failed; 4 the
 results could not be collected; 5 the simulator died; 6 the mission
 computer died more than ``--max-restarts`` times; 7 ``--timeout``; 8 the
-vehicle was disarmed in flight (its failure detector cut the motors); 130 or
+vehicle was disarmed in flight (its failure detector cut the motors); 9 the
+journal or the results could not be written (disk full, read-only); 130 or
 143 stopped by SIGINT (Ctrl-C) or SIGTERM, with the results of what was
 painted until then written as for any other ending.
 
@@ -65,6 +66,8 @@ HOSTILE_RATE_HZ = 5_000
 SIM_DEATH_NOTICE_S = 5.0  # how long the mission computer gets to notice a dead simulator by itself
 EXIT_MISSION, EXIT_INPUT, EXIT_GCS, EXIT_RESULTS, EXIT_SIM_DIED, EXIT_MISSION_DIED, EXIT_TIMEOUT = 1, 2, 3, 4, 5, 6, 7
 EXIT_VEHICLE_LOST = 8  # the vehicle was disarmed in flight (the autopilot's failure detector cut its motors)
+RESULT_FILES = ("dots.csv", "report.json", "wall_model.json", "localizer.csv")  # what scoring writes, in order
+EXIT_STORAGE = 9  # a record that must be kept (the journal, the results) could not be written: disk full, read-only
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -425,42 +428,49 @@ def main(argv: list[str] | None = None) -> int:
         print("dotpaint run: could not collect mission state or paint marks", file=sys.stderr)
         return EXIT_RESULTS
     state = snapshot[0]
-    marks = [bus.from_dict(bus.PaintMark, m) for m in paint[0]]
-    score = results.match_marks(state.dots, marks,
-                                lambda design_w: wall.desired_point(design_w[0], design_w[2], args.projection))
-    sim_time_s = state.status.time_s
-    results.write_dots_csv(out / "dots.csv", score)
-    report = results.write_report(out / "report.json", score, state.estimate, {
-        "provenance": provenance,
-        "sim_time_s": sim_time_s, "wall_time_s": wall_time_s,
-        "real_time_factor": sim_time_s / wall_time_s if wall_time_s > 0 else math.nan,
-        "scenario": args.scenario, "gamma_deg": args.gamma, "seed": args.seed, "estimator": args.estimator,
-        "localization": args.localization, "phase": state.status.phase, "message": state.status.message,
-        "sorties": state.status.sortie, "mission_restarts": restarts, "signed": bool(signing),
-        "autopilot": args.autopilot, "speed": args.speed if px4 else None,
-        "faults": {"api_loss": args.api_loss, "api_dup": args.api_dup, "fault": args.fault, "hostile": args.hostile,
-                   "relay": None if relay is None else {"passed": relay.passed, "dropped": relay.dropped,
-                                                        "duplicated": relay.duplicated},
-                   "hostile_sent": 0 if flood is None else flood.sent},
-        "localizer_in_wall_plane_rmse_cm": results.localizer_in_wall_plane_rmse_cm(score, wall, math.radians(args.gamma)),
-        "projection": args.projection, "wall_angles_deg": [seg.angle_deg for seg in wall.segments],
-        "wall_model": None if state.wall_model is None else results.score_wall_model(
-            state.wall_model, wall, (min(d.ref_w[0] for d in score.dots), max(d.ref_w[0] for d in score.dots))),
-    })
-    if state.wall_model is not None:
-        (out / "wall_model.json").write_text(json.dumps({
-            "estimated": asdict(state.wall_model),
-            "true_vertices_w": wall.vertices_xy().round(5).tolist(),
-            "score": report["wall_model"]}, indent=2) + "\n")
-    results.write_localizer_csv(out / "localizer.csv", score, wall, math.radians(args.gamma))
-    if not args.no_plots:
-        with open(out / "render.log", "w") as render_log:
-            render = start_render_3d(args, out, render_log)  # beside the plots: its own process
-            try:
-                replay.write_replay(out)
-                run_report.write_report(out, picture_ready=render.wait)
-            finally:  # never outlive the log it writes to, even when the report fails
-                render.wait()
+    try:  # a full disk or a read-only folder: say so, with its own exit code
+        marks = [bus.from_dict(bus.PaintMark, m) for m in paint[0]]
+        score = results.match_marks(state.dots, marks,
+                                    lambda design_w: wall.desired_point(design_w[0], design_w[2], args.projection))
+        sim_time_s = state.status.time_s
+        results.write_dots_csv(out / "dots.csv", score)
+        report = results.write_report(out / "report.json", score, state.estimate, {
+            "provenance": provenance,
+            "sim_time_s": sim_time_s, "wall_time_s": wall_time_s,
+            "real_time_factor": sim_time_s / wall_time_s if wall_time_s > 0 else math.nan,
+            "scenario": args.scenario, "gamma_deg": args.gamma, "seed": args.seed, "estimator": args.estimator,
+            "localization": args.localization, "phase": state.status.phase, "message": state.status.message,
+            "sorties": state.status.sortie, "mission_restarts": restarts, "signed": bool(signing),
+            "autopilot": args.autopilot, "speed": args.speed if px4 else None,
+            "faults": {"api_loss": args.api_loss, "api_dup": args.api_dup, "fault": args.fault, "hostile": args.hostile,
+                       "relay": None if relay is None else {"passed": relay.passed, "dropped": relay.dropped,
+                                                            "duplicated": relay.duplicated},
+                       "hostile_sent": 0 if flood is None else flood.sent},
+            "localizer_in_wall_plane_rmse_cm": results.localizer_in_wall_plane_rmse_cm(score, wall, math.radians(args.gamma)),
+            "projection": args.projection, "wall_angles_deg": [seg.angle_deg for seg in wall.segments],
+            "wall_model": None if state.wall_model is None else results.score_wall_model(
+                state.wall_model, wall, (min(d.ref_w[0] for d in score.dots), max(d.ref_w[0] for d in score.dots))),
+        })
+        if state.wall_model is not None:
+            (out / "wall_model.json").write_text(json.dumps({
+                "estimated": asdict(state.wall_model),
+                "true_vertices_w": wall.vertices_xy().round(5).tolist(),
+                "score": report["wall_model"]}, indent=2) + "\n")
+        results.write_localizer_csv(out / "localizer.csv", score, wall, math.radians(args.gamma))
+        if not args.no_plots:
+            with open(out / "render.log", "w") as render_log:
+                render = start_render_3d(args, out, render_log)  # beside the plots: its own process
+                try:
+                    replay.write_replay(out)
+                    run_report.write_report(out, picture_ready=render.wait)
+                finally:  # never outlive the log it writes to, even when the report fails
+                    render.wait()
+    except OSError as exc:
+        for name in RESULT_FILES:  # half-written: gone, not mistaken for results
+            (out / name).unlink(missing_ok=True)
+        print(f"dotpaint run: mission {state.status.phase}: {state.status.message or '-'}; cannot write the results "
+              f"in {out}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_STORAGE
     if not args.quiet:
         print(json.dumps({k: report[k] for k in ("rmse_cm", "dots_planned", "dots_painted", "stray_marks", "sorties",
                                                   "sim_time_s", "wall_time_s", "real_time_factor")}))
@@ -470,7 +480,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"dotpaint run: mission {state.status.phase}: {state.status.message or 'see report.json'}; "
               f"{report['dots_painted']}/{report['dots_planned']} dots, {report['stray_marks']} stray marks",
               file=sys.stderr)
-        return EXIT_VEHICLE_LOST if state.status.phase == bus.MissionPhase.VEHICLE_LOST else EXIT_MISSION
+        return {bus.MissionPhase.VEHICLE_LOST: EXIT_VEHICLE_LOST,
+                bus.MissionPhase.STORAGE_FAILED: EXIT_STORAGE}.get(state.status.phase, EXIT_MISSION)
     return 0
 
 
