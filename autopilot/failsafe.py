@@ -42,7 +42,7 @@ class FailureDetector:
     """PX4's failure detector (FD_FAIL_R / FD_FAIL_P): an estimated roll or pitch beyond its limit for its
     trigger time is a vehicle out of control (flipped, tumbling, lying on its side): the motors are cut.
     PX4 disarms in the first seconds after arming and terminates later only if CBRK_FLIGHTTERM allows it;
-    for a multicopter both cut the motors, and here they always do (the dotpaint airframe clears the breaker)."""
+    for a multicopter both cut the motors, and here they always do."""
 
     def __init__(self, params, commander: Commander, status_text: Callable[[int, str], None]):
         self.params = params

@@ -49,8 +49,8 @@ def parse_args(argv: list[str] | None = None, description: str = "") -> argparse
     p.add_argument("--tlog", type=Path, help="MAVLink telemetry log (.tlog) of every link")
     p.add_argument("--flight-log", type=Path, help="CSV: true pose, the autopilot's position, battery, mode (10 Hz)")
     p.add_argument("--pad-gap-alarm", type=float, action="append", default=[], metavar="M",
-                   help="for fault tests: ask on zenoh, and wait for the answer, when the pad first comes within M "
-                        "metres of a wall (dotpaint run --fault KIND@gapM)")
+                   help="for fault tests: ask on zenoh, and wait for the answer, when the pad comes within M metres of "
+                        "a wall; several: one an approach, the widest first (dotpaint run --fault KIND@gapM)")
     p.add_argument("--battery-capacity", type=float, help="pack capacity, mAh (overrides the scenario)")
     p.add_argument("--battery-start", type=float, default=1.0, help="state of charge at start, 0..1")
     p.add_argument("--localization", default=Localization.GT, type=Localization, choices=list(Localization),

@@ -24,6 +24,7 @@ from sim_bridge.vehicle import SimVehicle
 from sim_bridge.vo import VoParams
 
 PAD_GAP_ANSWER_S = 5.0  # how long the world waits for whoever asked for a pad-gap alarm
+PAD_GAP_REARM_M = 0.15  # after an alarm the next one waits for the pad to be this far from the wall again
 
 class WorldHost:
     def __init__(self, args: argparse.Namespace, session: zenoh.Session, ground_truth_source: bool,
@@ -48,6 +49,7 @@ class WorldHost:
         self.session = session
         session.declare_queryable(bus.paint_all_key(args.vehicle), self._on_paint_query)
         self._gap_alarms_m = sorted(args.pad_gap_alarm, reverse=True)  # still to ring, the widest first
+        self._gap_armed = True  # False from an alarm until the pad has backed off: one alarm an approach
 
     def status_text(self, severity: int, text: str) -> None:
         """What the world tells the operator (the crew's swap): a flight controller's STATUSTEXT where it has one."""
@@ -73,11 +75,18 @@ class WorldHost:
             self.session.put(bus.paint_mark_key(self.args.vehicle, mark.mark), bus.encode(self._mark_payload(mark)))
 
     def watch_pad_gap(self) -> None:
-        """``--pad-gap-alarm``: the first time the pad comes within a gap, ask on :func:`bus.pad_gap_key` and
-        wait for the answer (at most ``PAD_GAP_ANSWER_S``), simulated time standing still meanwhile."""
-        if not self._gap_alarms_m or self.vehicle.pad_gap_m() > self._gap_alarms_m[0]:
+        """``--pad-gap-alarm``: as the pad comes within the widest gap still to ring, ask on :func:`bus.pad_gap_key`
+        and wait for the answer (at most ``PAD_GAP_ANSWER_S``), simulated time standing still meanwhile; one gap
+        an approach (the next rings once the pad was ``PAD_GAP_REARM_M`` away again)."""
+        if not self._gap_alarms_m:
             return
-        gap_m = self._gap_alarms_m.pop(0)
+        gap_m = self.vehicle.pad_gap_m()
+        if not self._gap_armed:
+            self._gap_armed = gap_m > PAD_GAP_REARM_M
+            return
+        if gap_m > self._gap_alarms_m[0]:
+            return
+        gap_m, self._gap_armed = self._gap_alarms_m.pop(0), False
         for _reply in self.session.get(bus.pad_gap_key(self.args.vehicle), payload=f"{gap_m}",
                                        timeout=PAD_GAP_ANSWER_S):
             pass

@@ -7,6 +7,10 @@ so no test looks for a process by name.
 import collections
 import csv
 import json
+import shutil
+import subprocess
+import sys
+import time
 
 import pytest
 
@@ -129,3 +133,87 @@ def test_ctrl_c_stops_the_run_and_keeps_what_was_painted(tmp_path):
     assert proc.returncode == 130 and "Traceback" not in err and "stopped by SIGINT" in err, err[-2000:]
     report = json.loads((out / "report.json").read_text())
     assert 1 <= report["dots_painted"] < report["dots_planned"] and report["stray_marks"] == 0
+
+
+ONE = str(FIXTURES / "one_dot.csv")
+
+
+def flight(out):
+    return list(csv.DictReader(open(out / "flight.csv")))
+
+
+def rough_run(out, instance, *args):
+    """In the rough world, where the faults below were found (its air moves a vehicle that holds on stale data)."""
+    proc = run_dotpaint("run", "--gamma", "10", "--instance", str(instance), "--out", str(out), "--quiet", "--no-plots",
+                        *args)
+    return proc, (json.loads((out / "report.json").read_text()) if (out / "report.json").exists() else None)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_vo_freeze_at_the_offboard_switch_falls_back_to_a_descent_and_never_crashes(tmp_path, seed):
+    """The mission computer is the vo autopilot's vision: frozen for 3 s during the take-off, it used to leave the
+    take-off flying on a stale position (seed 1: into the wall, down at its foot, armed in OFFBOARD for good)."""
+    proc, report = rough_run(tmp_path, 240 + seed, "--drawing", ONE, "--localization", "vo", "--seed", str(seed),
+                             "--fault", "stop-mission@offboard:3")
+    assert proc.returncode == 0, proc.stderr
+    assert_exactly_once(tmp_path, report)
+    rows = flight(tmp_path)
+    assert any(r["mode"] == "LAND" and r["est_valid"] == "0" for r in rows)  # the position-loss fallback flew
+    on_ground_armed = [r for r in rows if r["armed"] == "1" and float(r["z_w_m"]) < 0.15 and r["mode"] == "OFFBOARD"]
+    assert not on_ground_armed and rows[-1]["armed"] == "0"
+
+
+# gt, seed 1: the third approach (0.5 cm) still leaves a second mark 0.28 s after the touch and 5.1 cm from it in 2 of 2
+# runs (COM_OF_LOSS_T 0.2 s and 0.1 s alike): the pad, held at the wall by the stale push, slides along it at
+# 0.14 m/s until the autopilot's hold has braked, and leaves and touches it again.  Open; see docs/reliability.md.
+@pytest.mark.parametrize("localization", [pytest.param("gt", marks=pytest.mark.xfail(
+    reason="a second mark after a freeze in the last 0.5 cm of the third approach (gt, seed 1)")), "vo"])
+def test_a_freeze_in_the_last_centimetres_of_an_approach_paints_one_mark(tmp_path, localization):
+    """SIGSTOP for 1.5 s as the pad comes within 5 cm, 2 cm and 0.5 cm of the wall (one approach each; the world
+    waits at each gap until the fault has fired): the approach's velocity used to push on for COM_OF_LOSS_T (1 s),
+    and the pad bounced along the wall to a second mark."""
+    faults = [a for gap in ("0.05", "0.02", "0.005") for a in ("--fault", f"stop-mission@gap{gap}:1.5")]
+    proc, report = rough_run(tmp_path, 244 if localization == "gt" else 245, "--drawing", THREE, "--seed", "1",
+                             "--localization", localization, *faults)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.count("fault stop-mission@gap") == 3
+    assert_exactly_once(tmp_path, report)
+
+
+@pytest.mark.parametrize("fault,instance", [("fail-motor-off@painting:1", 246), ("fail-gyro-stuck@painting", 247),
+                                            ("fail-accel-stuck@painting", 248)])
+def test_a_vehicle_that_loses_control_is_cut_by_its_failure_detector_and_the_run_ends(tmp_path, fault, instance):
+    """Injected as PX4's ``failure`` command: the quad flips, the failure detector cuts the motors, the mission
+    computer sees the disarm in flight and the run ends at once, exit 8."""
+    proc, report = fault_run(tmp_path, instance, "--drawing", THREE, "--fault", fault)
+    assert proc.returncode == 8, proc.stderr
+    assert report["phase"] == MissionPhase.VEHICLE_LOST and "Critical failure" in report["message"]
+    assert flight(tmp_path)[-1]["armed"] == "0"
+
+
+def test_a_vision_lost_for_good_lands_and_the_mission_says_why(tmp_path):
+    """vo, the autopilot's vision off at an approach: the approach breaks off, the position-loss failsafe
+    brings it down away from the wall, and with no position to arm on the mission ends (exit 1)."""
+    proc, report = fault_run(tmp_path, 249, "--drawing", THREE, "--localization", "vo",
+                             "--fault", "fail-vio-off@approach")
+    assert proc.returncode == 1, proc.stderr
+    assert report["phase"] == MissionPhase.FAILED and "no position from the autopilot" in report["message"]
+    assert report["stray_marks"] == 0 and flight(tmp_path)[-1]["armed"] == "0"
+
+
+def test_a_full_disk_ends_the_run_within_10_s_with_its_code_and_message(tmp_path):
+    """--out on a 1 MiB tmpfs (a mount namespace of its own): the recordings stop, the journal's reserve runs
+    out, the painting stops and the vehicle comes home, exit 9 naming the journal."""
+    out = tmp_path / "full" / "run"
+    out.parent.mkdir()
+    unshare = shutil.which("unshare")
+    if unshare is None or subprocess.run([unshare, "--mount", "--map-root-user", "true"], capture_output=True).returncode:
+        pytest.skip("needs unshare and mount namespaces (to mount a 1 MiB tmpfs)")
+    command = (f"mount -t tmpfs -o size=1m tmpfs {out.parent} && exec {sys.executable} -m tools.cli run "
+               f"--drawing {THREE} --instance 239 --out {out} --quiet --no-plots --ideal")
+    start = time.monotonic()
+    proc = subprocess.run([unshare, "--mount", "--map-root-user", "sh", "-c", command], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 9, proc.stderr
+    assert time.monotonic() - start < 10.0
+    assert "journal" in proc.stderr and "painting stopped" in proc.stderr and "Traceback" not in proc.stderr

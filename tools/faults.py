@@ -5,7 +5,8 @@
 - :class:`PhaseFault`: SIGKILL or SIGSTOP a process the first time the
   mission reaches a phase (``kill-mission@approach``, ``stop-mission@retreat:3``,
   ``kill-sim@painting``), or the pad first comes within M metres of the wall
-  (``stop-mission@gap0.02:1.5``: the world waits until the fault has fired).
+  (``stop-mission@gap0.02:1.5``: the world waits until the fault has fired;
+  several gaps ring one an approach, the widest first).
 - :class:`VehicleFault`: a vehicle failure injected the same way, as a ground
   station does with PX4's ``failure`` command (SYS_FAILURE_EN 1, then
   MAV_CMD_INJECT_FAILURE): ``fail-vio-off@approach``, ``fail-motor-off@painting:2``.
