@@ -42,10 +42,10 @@ POSITION_MODES = (Px4Mode.TAKEOFF, Px4Mode.OFFBOARD, Px4Mode.LOITER, Px4Mode.MIS
 class LandedState(enum.IntEnum):
     """MAV_LANDED_STATE."""
 
-    ON_GROUND = 1
-    IN_AIR = 2
-    TAKEOFF = 3
-    LANDING = 4
+    ON_GROUND = mavlink.MAV_LANDED_STATE_ON_GROUND
+    IN_AIR = mavlink.MAV_LANDED_STATE_IN_AIR
+    TAKEOFF = mavlink.MAV_LANDED_STATE_TAKEOFF
+    LANDING = mavlink.MAV_LANDED_STATE_LANDING
 
 
 class Commander:

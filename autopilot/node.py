@@ -28,12 +28,11 @@ from autopilot.params import ParamStore
 from autopilot.vision_source import VisionPositionSource
 from dotpaint import frames
 from dotpaint.mission_protocol import MissionServer
-from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID, Px4Mode
+from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID, FORCE_ARM_MAGIC, Px4Mode
 
 FAILED, UNSUPPORTED = mavlink.MAV_RESULT_FAILED, mavlink.MAV_RESULT_UNSUPPORTED
 IDLE_MOTOR_FRACTION = 0.05
 LOW_THRUST_OF_HOVER = 0.6  # PX4's land detector, hover thrust known: below 60 % of it is low thrust
-FORCE_MAGIC = 21196
 
 class AutopilotNode:
     def __init__(self, hal: VehicleHal, links: list[LinkConfig], params: ParamStore | None = None,
@@ -180,7 +179,7 @@ class AutopilotNode:
         c = self.commander
         if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             aligned = self.vision is None or self.vision.tilt_aligned(self.hal.time_us())
-            result = c.arm(now_s, p[0] > 0.5, int(p[1]) == FORCE_MAGIC, self.hal.read_battery().remaining_fraction,
+            result = c.arm(now_s, p[0] > 0.5, int(p[1]) == FORCE_ARM_MAGIC, self.hal.read_battery().remaining_fraction,
                            aligned)
         elif cmd == mavlink.MAV_CMD_NAV_TAKEOFF:
             result = c.takeoff(now_s)

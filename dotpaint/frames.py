@@ -129,14 +129,9 @@ def ned_from_wall(gamma_rad: float) -> np.ndarray:
 
     With it a pose in R_w becomes LOCAL_NED in one product each (the
     simulator does this at 250 Hz): position ``A @ (p_w - O_rho)``, velocity
-    ``A @ v_w``, attitude ``frd_attitude(A @ r_w_from_flu)``.
+    ``A @ v_w``, attitude ``A @ r_w_from_flu`` with its y and z columns flipped (body FLU to FRD).
     """
     return FLIP_YZ @ rot_z(gamma_rad).T
-
-
-def frd_attitude(r_ned_from_flu: np.ndarray) -> np.ndarray:
-    """A body-FLU attitude (already turned into NED) as the body-FRD one: its y and z columns flipped."""
-    return np.multiply(r_ned_from_flu, _FLIP_YZ_SIGNS)
 
 
 def quat_wxyz_of_yaw(yaw_rad: float) -> list[float]:

@@ -132,9 +132,6 @@ class WallGeometry:
             return self.fresco_point(x_m, z_m)
         raise ValueError(f"unknown projection {projection!r}, choose from {PROJECTIONS}")
 
-    def normal_at_x(self, x_m: float) -> np.ndarray:
-        return self.segments[self.segment_at_x(x_m)].normal
-
 
 def random_wall(rng: np.random.Generator, min_segments: int = 2, max_segments: int = 4,
                 drawing_width_m: float = 3.5) -> WallGeometry:

@@ -11,8 +11,8 @@ from pymavlink.dialects.v20 import common as mavlink
 from dotpaint import frames
 from dotpaint.px4 import Px4Mode
 
-LANDED_ON_GROUND = 1
-LANDED_IN_AIR = 2
+LANDED_ON_GROUND = mavlink.MAV_LANDED_STATE_ON_GROUND
+LANDED_IN_AIR = mavlink.MAV_LANDED_STATE_IN_AIR
 POSITION_FRESH_S = 0.5  # the autopilot's position counts as valid this long after its last LOCAL_POSITION_NED
 
 

@@ -206,7 +206,7 @@ def _imu_frd(accel_gyro_flu_sum, samples, bias6, sigma6, noise6, flu_to_frd_sign
             "float64[:], float64[:, :])", cache=True)
 def _pose_ned(ned_from_w, position_w, origin_w, velocity_w, r_w_flu, flu_to_frd_signs, position, velocity, r):
     """Ground truth in R_rho as LOCAL_NED, into the last three: ``A (p_w - O_rho)``, ``A v_w`` and ``A R_w_flu``
-    with its body axes flipped to FRD (:func:`dotpaint.frames.ned_from_wall`, :func:`dotpaint.frames.frd_attitude`)."""
+    with its body axes flipped to FRD (:func:`dotpaint.frames.ned_from_wall`)."""
     a = ned_from_w
     dx, dy, dz = position_w[0] - origin_w[0], position_w[1] - origin_w[1], position_w[2] - origin_w[2]
     for i in range(3):

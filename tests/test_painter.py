@@ -54,7 +54,7 @@ def _at(vehicle: VehicleState, mission: PaintMission, travelled_m: float, cross_
     direction = mission.estimator.approach_direction_rho(mission.plan[0].ref_w)
     vehicle.set_position(mission._waiting_point() + travelled_m * direction + cross_m, np.array(velocity_rho_mps),
                          time_s)
-    vehicle.time_s = time_s
+    vehicle.time_s = vehicle.autopilot_position_time_s = time_s  # the autopilot streams its position
     mission.tick(time_s)
 
 
@@ -251,3 +251,13 @@ def test_an_autopilot_that_leaves_its_return_in_the_air_is_asked_again(session, 
     vehicle.time_s = 3.0
     mission.tick(3.0)
     assert _commands(sent).count(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) == 1  # done: not asked again
+
+
+def test_an_approach_breaks_off_when_the_autopilot_stops_streaming_its_position(session):
+    """Its vision lost, it dead-reckons: the mission never flies at the wall on that (vo: fail-vio-off)."""
+    mission, vehicle = _approach(session, [0.0, 0.0, 0.0])
+    assert mission.phase == MissionPhase.APPROACH
+    vehicle.set_position(vehicle.position_rho_m, vehicle.velocity_rho_mps, 1.8)
+    vehicle.time_s = 1.8  # 0.6 s since the autopilot's last LOCAL_POSITION_NED
+    mission.tick(1.8)
+    assert mission.phase == MissionPhase.RETREAT and "lost its position" in mission.message

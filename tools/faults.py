@@ -31,7 +31,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from dotpaint.bus import MissionPhase
 from dotpaint.mavlink_udp import bind_udp, enable_signing
-from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID, FAILURE_TYPES, FAILURE_UNITS, GCS_COMPID, GCS_SYSID
+from dotpaint.px4 import (AUTOPILOT_COMPID, AUTOPILOT_SYSID, FAILURE_TYPES, FAILURE_UNITS, FORCE_ARM_MAGIC, GCS_COMPID,
+                          GCS_SYSID)
 
 FAULT_KINDS = ("kill-mission", "stop-mission", "kill-sim", "fail-UNIT-TYPE")
 FAULT_PHASES = tuple(p.value for p in MissionPhase)
@@ -218,7 +219,7 @@ def hostile_datagrams(rng: np.random.Generator, count: int) -> Iterator[bytes]:
                 mav.signing.timestamp += 10**12
             packers.append(mav)
     builders: list[Callable[[mavlink.MAVLink], mavlink.MAVLink_message]] = [
-        lambda m: m.command_long_encode(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 21196, 0, 0, 0, 0, 0),
+        lambda m: m.command_long_encode(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, FORCE_ARM_MAGIC, 0, 0, 0, 0, 0),
         lambda m: m.command_long_encode(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0),
         lambda m: m.command_long_encode(1, 1, mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, 0, 0, 0, 0, 0),
         lambda m: m.command_long_encode(1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 129, 4, 6, 0, 0, 0, 0),
