@@ -26,6 +26,7 @@ from mission.vehicle_state import LANDED_IN_AIR, LANDED_ON_GROUND, VehicleState
 
 RESEND_S = 0.5  # MAVSDK's command timeout
 DEADLINE_S = 6.0  # give up on an action not seen done by then
+STALL_S = 1.0  # vehicle time this far past the last poll: this process was stalled, and the stall does not count
 
 Goal = Callable[[VehicleState], bool]
 
@@ -81,6 +82,7 @@ class VehicleActions:
         self._mav = mav
         self.vehicle = vehicle
         self.current: Action | None = None
+        self._polled_s: float | None = None
 
     # -- the actions the painter uses ------------------------------------------
     def arm(self, now_s: float) -> None:
@@ -126,8 +128,13 @@ class VehicleActions:
 
     def poll(self, now_s: float) -> None:
         a = self.current
+        previous_s, self._polled_s = self._polled_s, now_s
         if a is None or a.outcome != Outcome.PENDING:
             return
+        if previous_s is not None and now_s - previous_s >= STALL_S:
+            # frozen while the vehicle went on (seen: a 3 s freeze used up a switch to OFFBOARD's 6 s): the part of
+            # the stall since the action began does not count against it
+            a.started_s += now_s - max(previous_s, a.started_s)
         if a.goal is not None and a.goal(self.vehicle):
             a.outcome = Outcome.DONE
         elif a.refusal is not None:

@@ -393,10 +393,15 @@ class PaintMission(SortieLifecycle):
             self._go_home(now_s, MissionPhase.RETURN)
 
     def fail(self, now_s: float, why: str) -> None:
-        self.message = why
-        self._enter(MissionPhase.FAILED, now_s)
-        if self.vehicle.armed:
-            self.actions.return_home(now_s)  # best effort: bring it home
+        """The mission cannot go on: home first if it flies (FAILED once it is down, :meth:`_tick_return`), so that
+        no run ends with the vehicle in the air; a failure on the way home (the return refused) is final at once."""
+        self.message = why if self._end_phase == MissionPhase.COMPLETE else f"{self.message}; then {why}"
+        self.detector.disarm()
+        if self.vehicle.armed and self._end_phase == MissionPhase.COMPLETE:
+            self._end_phase = MissionPhase.FAILED
+            self._go_home(now_s, MissionPhase.RETURN)
+        else:
+            self._enter(MissionPhase.FAILED, now_s)
 
     def _enter(self, phase: MissionPhase, now_s: float) -> None:
         self.phase = phase

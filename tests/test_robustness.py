@@ -243,3 +243,21 @@ def test_a_mission_computer_frozen_between_its_read_and_its_silence_check_keeps_
             assert computer._link_lost([]) is True and "vehicle link lost" in computer.mission.message
         finally:
             computer.link.close()
+
+
+def test_a_stall_of_this_process_does_not_use_up_an_action_s_deadline(actions):
+    """Frozen while the vehicle's time went on (a 3 s freeze at twice real time is 6 s of it): the stall does not
+    count against the action begun before it, which goes on to its deadline in the time this process ran."""
+    a, v, sent = actions
+    a.arm(0.0)
+    t = 0.0
+    while t < 1.0:
+        t += 0.02
+        a.poll(t)
+    a.poll(t + 5.5)  # 6.5 s since the arming began, 5.5 of them frozen
+    assert a.current.outcome == Outcome.PENDING
+    t += 5.5
+    while a.current.outcome == Outcome.PENDING:
+        t += 0.02
+        a.poll(t)
+    assert a.current.outcome == Outcome.NO_ANSWER and t == pytest.approx(5.5 + DEADLINE_S, abs=0.05)
