@@ -158,7 +158,8 @@ class SortieLifecycle:
         v = self.vehicle
         if (v.armed and v.landed_state == LANDED_IN_AIR and v.mode not in (Px4Mode.RTL, Px4Mode.LAND)
                 and now_s - self._since_s > 1.0 and self.actions.outcome(ActionName.RETURN) == Outcome.DONE):
-            self.message = f"autopilot left its return ({v.mode.name if v.mode else 'unknown mode'}): asking again"
+            if self._end_phase == MissionPhase.COMPLETE:  # a failure's message stays what failed
+                self.message = f"autopilot left its return ({v.mode.name if v.mode else 'unknown mode'}): asking again"
             self.actions.return_home(now_s)
 
     def _tick_swap(self, now_s: float) -> None:
