@@ -68,7 +68,7 @@ def load_drawing(path: str | Path) -> list[Dot]:
             values.append(value)
         if values[1] < 0.0:
             raise DrawingError(f"{path}:{line_no}: field z_m: {values[1]} is below the floor")
-        dots.append(Dot(*values, line=line_no))
+        dots.append(Dot(values[0], values[1], line=line_no))
     if not dots:
         raise DrawingError(f"{path}: drawing has a header but no dots")
     return dots

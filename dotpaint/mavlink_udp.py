@@ -28,7 +28,7 @@ import time
 import types
 from collections.abc import Callable
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -130,7 +130,7 @@ _CRC_EXTRA_BYTES = tuple(bytes((b,)) for b in range(256))
 
 
 @functools.cache
-def _arguments(msgtype: type) -> Callable[[tuple], tuple]:
+def _arguments(msgtype: Any) -> Callable[[tuple], tuple]:
     """The constructor's arguments from the unpacked struct, as pymavlink's decode makes them (precomputed
     per message type): the fields reordered, arrays as lists, strings cut at their first NUL."""
     lengths, orders = msgtype.lengths, msgtype.orders
@@ -213,7 +213,7 @@ _SIGN_STAMP = struct.Struct("<BQ")
 
 
 @functools.cache
-def _payload_values(msgtype: type) -> Callable[[mavlink.MAVLink_message], tuple]:
+def _payload_values(msgtype: Any) -> Callable[[mavlink.MAVLink_message], tuple]:
     """The payload's field values in wire order, as one call (packing runs hundreds of times a
     simulated second): strings as the raw bytes pymavlink keeps in ``_NAME_raw``, arrays spread."""
     types = dict(zip(msgtype.fieldnames, msgtype.fieldtypes))
@@ -243,7 +243,7 @@ class Payload(NamedTuple):
 
 
 @functools.cache
-def payload_encoder(msgtype: type) -> Callable[..., Payload]:
+def payload_encoder(msgtype: Any) -> Callable[..., Payload]:
     """A function of the message's fields, in the order of pymavlink's ``<name>_encode`` (every field, arrays
     as sequences of their length), that makes its :class:`Payload`: the same bytes as pymavlink's.  A type
     with a text field is refused (its text needs pymavlink's encoding)."""
@@ -257,7 +257,7 @@ def payload_encoder(msgtype: type) -> Callable[..., Payload]:
 
 
 @functools.cache
-def _pack_plan(msgtype: type) -> tuple:
+def _pack_plan(msgtype: Any) -> tuple:
     """What packing a message type needs, looked up once: its payload values, its struct's pack, its id's
     two header fields, its CRC_EXTRA as the byte the CRC ends with."""
     return (_payload_values(msgtype), msgtype.unpacker.pack, msgtype.id & 0xFFFF, msgtype.id >> 16,
@@ -266,11 +266,12 @@ def _pack_plan(msgtype: type) -> tuple:
 
 def pack_message(mav: mavlink.MAVLink, msg: mavlink.MAVLink_message | Payload) -> bytes:
     """``msg`` as MAVLink 2 bytes from ``mav`` (its ids, sequence and signing), as ``mav.send`` packs it."""
-    if type(msg) is Payload:
+    if isinstance(msg, Payload):
         msgtype, full = msg
         _, _, id_low, id_high, crc_extra = _pack_plan(msgtype)
     else:
-        values, pack, id_low, id_high, crc_extra = _pack_plan(type(msg))
+        kind: Any = type(msg)  # a pymavlink message class (untyped)
+        values, pack, id_low, id_high, crc_extra = _pack_plan(kind)
         full = pack(*values(msg))
     payload = full.rstrip(b"\x00") or full[:1]  # MAVLink 2 trims trailing zeros (keeps one byte)
     signing = mav.signing
@@ -325,7 +326,7 @@ def receive_all(sock: socket.socket, limit: int = MAX_DATAGRAMS_PER_READ) -> lis
     queued for the next call.  Unbounded, a flood that refills the socket faster than its reader parses
     kept the reader here for ever (seen: a lockstep simulator under ``--hostile`` on a loaded machine sent
     no resend for 3 s, and its mission computer declared the link lost)."""
-    datagrams = []
+    datagrams: list = []
     while len(datagrams) < limit:
         try:
             datagrams.append(sock.recvfrom(MAX_DATAGRAM))

@@ -25,8 +25,8 @@ class RecordFile:
     def __init__(self, path: Path, binary: bool = False):
         self.path = path
         self.failed: OSError | None = None
-        self._file: IO | None = open(path, "wb" if binary else "w", **({} if binary else {"encoding": "utf-8",
-                                                                                          "newline": ""}))
+        self._file: IO | None = (open(path, "wb") if binary
+                                 else open(path, "w", encoding="utf-8", newline=""))
 
     def write(self, data) -> None:
         if self._file is None:
@@ -49,6 +49,7 @@ class RecordFile:
         say(f"{self.path}: {exc.strerror or exc}: recording stopped")
         file, self._file = self._file, None
         try:
-            file.close()
+            if file is not None:
+                file.close()
         except OSError:
             pass  # what was buffered cannot be written either

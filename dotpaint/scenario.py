@@ -12,6 +12,7 @@ import json
 from dataclasses import dataclass, fields, replace
 from importlib import resources
 from pathlib import Path
+from typing import Any, cast
 
 from dotpaint.choices import WallModel, values
 from dotpaint.wall import PROJECTIONS, WallGeometry
@@ -118,15 +119,16 @@ class Scenario:
         return replace(self, **{section: replace(getattr(self, section), **given)}) if given else self
 
 
-def _check_value(path: Path, section: str, key: str, value, expected: type):
+def _check_value(path: Path, section: str, key: str, value: Any, expected: type):
     if expected is float and isinstance(value, int) and not isinstance(value, bool):
         value = float(value)
     if not isinstance(value, expected):
         raise ScenarioError(f"{path}: [{section}] {key}: expected {expected.__name__}, got {value!r}")
     if expected is list:
-        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        items = cast(list[Any], value)  # isinstance above narrowed it to ``object``
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in items):
             raise ScenarioError(f"{path}: [{section}] {key}: expected a list of numbers, got {value!r}")
-        value = [float(v) for v in value]
+        value = [float(v) for v in items]
     if section == "disturbances" and expected is float and value < 0:
         raise ScenarioError(f"{path}: [{section}] {key}: must be >= 0, got {value!r}")
     choices = {("wall", "model"): values(WallModel), ("wall", "projection"): PROJECTIONS}.get((section, key))

@@ -81,8 +81,8 @@ class WallGeometry:
         points = [np.zeros(2)]
         for s in self.segments:
             points.append(points[-1] + s.width_m * s.direction)
-        points = np.array(points)
-        return points - self._point_at_arc(points, self.length_m / 2.0)
+        corners = np.array(points)
+        return corners - self._point_at_arc(corners, self.length_m / 2.0)
 
     def drawing_x_range_m(self, projection: str) -> tuple[float, float]:
         """The drawing's x values that land on this wall: R_w x for viewer, arc from O_w for fresco."""

@@ -109,7 +109,7 @@ def build_links(args: argparse.Namespace) -> list[LinkConfig]:
         except ValueError:
             raise ValueError(f"--link {spec!r}: expected NAME:LOCAL_PORT:REMOTE_PORT") from None
     signed = {n.strip() for n in args.signed_links.split(",") if n.strip()}
-    unknown = signed - {l.name for l in links}
+    unknown = signed - {link.name for link in links}
     if args.signing_key is not None:
         if unknown:
             raise ValueError(f"--signed-links: no link named {', '.join(sorted(unknown))}")

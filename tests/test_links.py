@@ -163,8 +163,9 @@ def test_direct_codec_is_pymavlinks_on_good_and_corrupt_datagrams(signed):
                 rx.signing.timestamp = ours.signing.timestamp - 10_000
         fast = parse_datagram(rx_fast, bytes(data))
         slow = _parse_with_pymavlink(rx_slow, bytes(data))
-        view = lambda ms: [(m.get_type(), m.get_srcSystem(), m.get_srcComponent(), m.get_seq(), m.get_signed(),
-                            bytes(m.get_msgbuf()), str(m.to_dict())) for m in ms]
+        def view(ms):
+            return [(m.get_type(), m.get_srcSystem(), m.get_srcComponent(), m.get_seq(), m.get_signed(),
+                     bytes(m.get_msgbuf()), str(m.to_dict())) for m in ms]
         assert view(fast) == view(slow), trial
 
 

@@ -230,8 +230,8 @@ def test_a_mission_computer_frozen_between_its_read_and_its_silence_check_keeps_
         computer = MissionComputer(args, session)
         try:
             autopilot.bind(("127.0.0.1", 0))
-            beat = lambda: autopilot.sendto(AUTOPILOT.heartbeat_encode(2, 12, 0, 0, 3).pack(AUTOPILOT),
-                                            ("127.0.0.1", args.port))
+            def beat():
+                autopilot.sendto(AUTOPILOT.heartbeat_encode(2, 12, 0, 0, 3).pack(AUTOPILOT), ("127.0.0.1", args.port))
             beat()
             assert len(drain(computer.link)) == 1
             computer.link.last_heard_s -= LINK_LOST_S + 0.5  # the freeze, right after that read
