@@ -26,7 +26,6 @@ from mission.vehicle_state import LANDED_IN_AIR, LANDED_ON_GROUND, VehicleState
 
 RESEND_S = 0.5  # MAVSDK's command timeout
 DEADLINE_S = 6.0  # give up on an action not seen done by then
-STALL_S = 1.0  # vehicle time this far past the last poll: this process was stalled, and the stall does not count
 
 Goal = Callable[[VehicleState], bool]
 
@@ -83,6 +82,10 @@ class VehicleActions:
         self.vehicle = vehicle
         self.current: Action | None = None
         self._polled_s: float | None = None
+        # set by the main loop while it reads the backlog of a stall (this process stopped, the vehicle not):
+        # the vehicle time that backlog spans does not count against an action (seen with real PX4 at --speed 2:
+        # a 3 s freeze at the switch to OFFBOARD used up all 6 s of it, and the thawed mission failed)
+        self.catching_up = False
 
     # -- the actions the painter uses ------------------------------------------
     def arm(self, now_s: float) -> None:
@@ -131,9 +134,7 @@ class VehicleActions:
         previous_s, self._polled_s = self._polled_s, now_s
         if a is None or a.outcome != Outcome.PENDING:
             return
-        if previous_s is not None and now_s - previous_s >= STALL_S:
-            # frozen while the vehicle went on (seen: a 3 s freeze used up a switch to OFFBOARD's 6 s): the part of
-            # the stall since the action began does not count against it
+        if self.catching_up and previous_s is not None:
             a.started_s += now_s - max(previous_s, a.started_s)
         if a.goal is not None and a.goal(self.vehicle):
             a.outcome = Outcome.DONE

@@ -21,8 +21,8 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from dotpaint.mavlink_udp import (Payload, bind_udp, enable_signing, new_parser, pack_message,  # noqa: E402
-                                  parse_datagram, receive_all)
+from dotpaint.mavlink_udp import (MAX_DATAGRAMS_PER_READ, Payload, bind_udp, enable_signing,  # noqa: E402
+                                  new_parser, pack_message, parse_datagram, receive_all)
 from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID  # noqa: E402
 
 PEER_SILENT_S = 2.0
@@ -40,11 +40,14 @@ class VehicleLink:
         self.last_heard_s = -1.0  # wall clock of the peer's last accepted message
         self.ignored = 0  # messages from other addresses
         self._datagram: list[bytes] | None = None  # packed messages held by :meth:`datagram`
+        self.drained = True  # the last receive emptied the socket (no backlog left)
 
     def receive(self) -> list[mavlink.MAVLink_message]:
-        """Every accepted message waiting on the socket (non-blocking)."""
+        """Every accepted message waiting on the socket (non-blocking), up to one read's limit."""
         messages = []
-        for data, addr in receive_all(self.sock):
+        datagrams = receive_all(self.sock)
+        self.drained = len(datagrams) < MAX_DATAGRAMS_PER_READ
+        for data, addr in datagrams:
             parsed = parse_datagram(self.mav, data)
             if addr != self.peer:
                 if not self._adopt(addr, parsed):
@@ -142,6 +145,7 @@ class SerialVehicleLink(VehicleLink):
         self.last_heard_s = -1.0
         self.ignored = 0
         self._datagram = None
+        self.drained = True  # a read takes all the wire holds
 
     def receive(self) -> list[mavlink.MAVLink_message]:
         chunks = []

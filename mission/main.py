@@ -43,6 +43,7 @@ from mission.vehicle_state import VehicleState
 
 TICK_S = 0.02
 LINK_LOST_S = 3.0  # no message from the autopilot for this long (wall clock): it is gone
+STALL_S = 1.0  # a loop pass this much later than the last (wall clock): this process was stopped
 STATUS_REPEAT_S = 1.0  # the status is put again this often: a late or reconnected listener sees the last one
 # Localisation error at contacts, as it matters to the wall fit: ground truth, or the tracker + EKF,
 # whose drift moves contacts 3-6 cm off a line fitted over the ~150 s a segment takes.
@@ -243,9 +244,13 @@ class MissionComputer:
 
     # -- loops ----------------------------------------------------------------
     def run(self) -> int:
-        next_tick = time.monotonic()
+        next_tick = loop_wall_s = time.monotonic()
         while not self.stop and not (self.args.exit_when_done and self.mission.done):
             ready, _, _ = select.select(self._sockets, [], [], 0.05)
+            wall_s = time.monotonic()
+            if wall_s - loop_wall_s >= STALL_S:  # this process was stopped: its backlog is the vehicle's past
+                self.actions.catching_up = True
+            loop_wall_s = wall_s
             messages = self.link.receive() if self.link.fileno() in ready else []
             if self.camera is not None and self.camera.fileno() in ready:
                 for msg in self.camera.receive():
@@ -269,6 +274,8 @@ class MissionComputer:
                 else:
                     self._stream_pose(self.vehicle.time_s)
             self._repeat_status()
+            if self.actions.catching_up and (self.link.fileno() not in ready or self.link.drained):
+                self.actions.catching_up = False  # the backlog is read: the vehicle's time counts again
         return 0 if self.mission.phase.name == "COMPLETE" or not self.args.exit_when_done else 1
 
     def _frame(self, frame_s: float, again: bool = False) -> None:

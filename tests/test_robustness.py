@@ -254,7 +254,10 @@ def test_a_stall_of_this_process_does_not_use_up_an_action_s_deadline(actions):
     while t < 1.0:
         t += 0.02
         a.poll(t)
+    a.catching_up = True  # the main loop saw its stall: the backlog it reads spans 5.5 s of the vehicle's time
+    a.poll(t + 2.5)
     a.poll(t + 5.5)  # 6.5 s since the arming began, 5.5 of them frozen
+    a.catching_up = False
     assert a.current.outcome == Outcome.PENDING
     t += 5.5
     while a.current.outcome == Outcome.PENDING:
