@@ -1,6 +1,6 @@
 """``python -m tools.compare_tables NEW OLD``: which cells of a campaign moved, and by how much.
 
-NEW and OLD are campaign ``results.json`` files (or the folders that hold them; ``results/tableN_runs.json``
+NEW and OLD are campaign ``results.json`` files (or the folders that hold them; ``results/scorecard_runs/tableN/results.json``
 is one).  For every (row, case) in both: the mean ± std over seeds of each, the change, and whether it
 is larger than OLD's spread (the seed-to-seed std: a move inside it says nothing), then how many runs
 painted byte-identical ``dots.csv`` where both run folders are at hand.  A re-flown table is quoted

@@ -78,7 +78,7 @@ TIMED = {
 # Issue 11's last bar: both tables flown again in 30 minutes on 2 cores.  What that leaves per simulated
 # second follows from the simulated time of the tables' runs in results/ (their own data)
 BAR_MINUTES, BAR_CORES = 30, 2
-TABLE_RUNS = (REPO / "results" / "table1_runs.json", REPO / "results" / "table2_runs.json")
+TABLE_RUNS = tuple(REPO / "results" / "scorecard_runs" / table / "results.json" for table in ("table1", "table2"))
 # the simulator's calls made once per control period (250 Hz, a rate the issue keeps)
 PER_PERIOD = ("autopilot tick (250 Hz)", "vehicle step (2 mj_step + forces, IMU, pose)", "tracker model (vo)")
 # MAVLink over loopback UDP in both processes: packing and signing, the system calls, decoding and verifying
