@@ -231,7 +231,10 @@ def localizer_figure(run: RunRecord):
 
 FIGURES = [  # (file written beside the report or None, caption, function)
     ("drawing.png", "Desired and obtained dots (paper Figs. 5, 15)", drawing_figure),
-    ("estimates.png", "δ and γ estimates over time against the placement (paper Figs. 8, 9)", estimates_figure),
+    ("estimates.png", "δ and γ estimates over time against the placement (paper Figs. 8, 9). The paper's δy "
+     f"settles {airframe.PAD_REACH_M:.2f} m nearer the wall than the placement: its contacts are the drone's centre, the pad's "
+     "reach short of the wall, so that gap is the reach, not an error; δx cannot be observed from contacts on a flat "
+     "wall, so its gap there means nothing", estimates_figure),
     (None, "Yaw over time, contacts marked (paper Fig. 10)", yaw_figure),
     ("errors.png", "Per-dot error over time (paper Fig. 11)", errors_figure),
     (None, "Wall model against the true wall, from above (paper Fig. 16)", wall_model_figure),
