@@ -119,8 +119,10 @@ class PaintMission(SortieLifecycle):
             return False
         if self.phase != MissionPhase.READY:
             return True  # a repeated start (its first ACK was lost) is the same start
+        # the plan is durable before anyone hears of the start (a kill at "configure" used to find no plan)
+        journaled = self.journal is None or self.journal.write_plan(self.states, [d.item_seq for d in self.plan])
         self._enter(MissionPhase.CONFIGURE, now_s)
-        if self.journal is not None and not self.journal.write_plan(self.states, [d.item_seq for d in self.plan]):
+        if not journaled:
             self._journal_failed(now_s)
         return True
 
