@@ -24,7 +24,6 @@ def say(text: str) -> None:
 class RecordFile:
     def __init__(self, path: Path, binary: bool = False):
         self.path = path
-        self.failed: OSError | None = None
         self._file: IO | None = (open(path, "wb") if binary
                                  else open(path, "w", encoding="utf-8", newline=""))
 
@@ -45,7 +44,6 @@ class RecordFile:
             self._file = None
 
     def _fail(self, exc: OSError) -> None:
-        self.failed = exc
         say(f"{self.path}: {exc.strerror or exc}: recording stopped")
         file, self._file = self._file, None
         try:
