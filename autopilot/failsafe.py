@@ -38,6 +38,9 @@ class BatteryFailsafe:
             c.set_mode(now_s, Px4Mode.LAND)
 
 
+FD_AXES = (("roll", "FD_FAIL_R", "FD_FAIL_R_TTRI"), ("pitch", "FD_FAIL_P", "FD_FAIL_P_TTRI"))  # name, limit, trigger
+
+
 class FailureDetector:
     """PX4's failure detector (FD_FAIL_R / FD_FAIL_P): an estimated roll or pitch beyond its limit for its
     trigger time is a vehicle out of control (flipped, tumbling, lying on its side): the motors are cut.
@@ -48,7 +51,7 @@ class FailureDetector:
         self.params = params
         self.commander = commander
         self.status_text = status_text
-        self._beyond_since_s: dict[str, float] = {}
+        self._beyond_since_s: dict[str, float] = {}  # axis name -> since when beyond its limit
 
     def update(self, now_s: float, r_ned_from_frd) -> None:
         if not self.commander.armed:
@@ -56,14 +59,13 @@ class FailureDetector:
             return
         roll, pitch = math.atan2(r_ned_from_frd[2, 1], r_ned_from_frd[2, 2]), -math.asin(
             max(-1.0, min(1.0, r_ned_from_frd[2, 0])))
-        for axis, angle in (("R", roll), ("P", pitch)):
-            if abs(angle) <= math.radians(self.params[f"FD_FAIL_{axis}"]):
+        for (axis, limit, trigger), angle in zip(FD_AXES, (roll, pitch)):
+            if abs(math.degrees(angle)) <= self.params[limit]:
                 self._beyond_since_s.pop(axis, None)
                 continue
             since_s = self._beyond_since_s.setdefault(axis, now_s)
-            if now_s - since_s >= self.params[f"FD_FAIL_{axis}_TTRI"]:
-                self.status_text(0, f"Critical failure: {'roll' if axis == 'R' else 'pitch'}"
-                                    f" {math.degrees(angle):.0f} deg, motors cut")
+            if now_s - since_s >= self.params[trigger]:
+                self.status_text(0, f"Critical failure: {axis} {math.degrees(angle):.0f} deg, motors cut")
                 self.commander.disarm()
                 self._beyond_since_s.clear()
                 return

@@ -141,18 +141,20 @@ class Progress:
 
     def on_pad_gap(self, query: zenoh.Query) -> None:
         """The world asks, and waits, as the pad first comes within a gap: the gap's faults fire before it goes on."""
-        phase = f"gap{float(query.payload.to_string()):g}"
-        for fault in self.faults:
-            if fault.maybe_fire(phase, self.status.time_s if self.status else 0.0, self.procs):
-                print(f"\ndotpaint run: fault {fault.kind}@{fault.phase}", file=sys.stderr)
+        self._fire(f"gap{float(query.payload.to_string()):g}", self.status.time_s if self.status else None)
         query.reply(query.key_expr, "fired")
+
+    def _fire(self, phase: str, time_s: float | None) -> None:
+        """The faults of ``phase`` (a mission phase, or a pad gap), each once; ``time_s``: the status's, if one."""
+        for fault in self.faults:
+            if fault.maybe_fire(phase, 0.0 if time_s is None else time_s, self.procs):
+                when = "" if phase.startswith("gap") or time_s is None else f" at {time_s:.2f} s sim"
+                print(f"\ndotpaint run: fault {fault.kind}@{fault.phase}{when}", file=sys.stderr)
 
     def on_status(self, sample: zenoh.Sample) -> None:
         status = bus.decode(bus.MissionStatus, sample.payload.to_string())
         self.status = status
-        for fault in self.faults:
-            if fault.maybe_fire(status.phase, status.time_s, self.procs):
-                print(f"\ndotpaint run: fault {fault.kind}@{fault.phase} at {status.time_s:.2f} s sim", file=sys.stderr)
+        self._fire(status.phase, status.time_s)
         final = status.final
         if not self.quiet and (status.dots_painted != self._last_print or final):
             if not (sys.stdout.isatty() or final or status.dots_painted % 10 == 0):
