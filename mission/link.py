@@ -84,7 +84,7 @@ class VehicleLink:
     def datagram(self) -> Iterator[None]:
         """Everything sent inside goes out as one datagram, in order, at the end: a lockstep frame's answer
         (odometry, setpoint, ...) wakes the simulator once.  A sendto that wakes a process blocked in select
-        cost 24 us of the sender's CPU on this host at a slow moment (tools.frame_costs at 9dafb89), five times
+        cost 24 us of the sender's CPU on this host at a slow moment (tools.lab.frame_costs at 9dafb89), five times
         the packing of a message.  Not nested: the inner block would send the outer one's messages."""
         self._datagram = []
         try:

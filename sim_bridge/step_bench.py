@@ -5,7 +5,7 @@ scenario and ``SimVehicle.step`` of one 4 ms control period (physics, IMU,
 pose, battery, paint), in the ideal world and in the scenario's rough one
 (its disturbances: the default a run flies), with the drone in free flight 1 m above its pad at
 about hover thrust (started again every simulated second, so it stays
-there): the state of most of a mission.  ``tools.bench_rtf`` reports the stack's speed against these.
+there): the state of most of a mission.  ``tools.lab.bench_rtf`` reports the stack's speed against these.
 """
 from __future__ import annotations
 

@@ -36,6 +36,25 @@ def test_package_imports_follow_the_rules(package):
         assert not bad, f"{path.relative_to(ROOT)} imports {sorted(bad)}"
 
 
+def imported_modules(path: Path) -> set[str]:
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names |= {node.module} | {f"{node.module}.{a.name}" for a in node.names}
+    return names
+
+
+def test_what_a_user_runs_never_imports_the_lab():
+    """tools/lab (campaigns, scorecard, calibration, benches) builds on the user's tools, never the reverse:
+    a run's code is the same with or without the lab's extra dependencies."""
+    for path in (ROOT / "tools").rglob("*.py"):
+        if "lab" not in path.relative_to(ROOT / "tools").parts:
+            lab = {m for m in imported_modules(path) if m == "tools.lab" or m.startswith("tools.lab.")}
+            assert not lab, f"{path.relative_to(ROOT)} imports {sorted(lab)}"
+
+
 # Frame conversions and shared constants have one home (dotpaint/frames.py, dotpaint/airframe.py):
 # the tell-tale spellings of a yaw extraction, a heading rotation or gravity appear nowhere else.
 ONE_HOME = {r"atan2\(r\[1(, |\]\[)0\], r\[0(, |\]\[)0\]\)": "dotpaint/frames.py", r"9\.8066?5?\b": "dotpaint/frames.py",

@@ -10,7 +10,7 @@ import time
 
 from conftest import FIXTURES
 from dotpaint.ports import check_free, instance_ports
-from tools.instances import LOCK_DIR
+from tools.lab.instances import LOCK_DIR
 from dotpaint.bus import MissionPhase
 
 FIRST_INSTANCE = 190  # this test's instances: 190 and up
@@ -34,13 +34,13 @@ def _held_instance() -> tuple[int, int] | None:
 
 
 def _a_run_has_painted(out) -> bool:
-    """Evidence, not a wait: a run staged in ``out`` (tools/engine.py) has journaled a dot."""
+    """Evidence, not a wait: a run staged in ``out`` (tools/lab/engine.py) has journaled a dot."""
     return any('"type": "dot"' in path.read_text() for path in out.glob(".*.partial-*/*/journal.jsonl"))
 
 
 def test_campaign_on_a_local_cluster_survives_a_killed_worker(tmp_path):
     out = tmp_path / "campaign"
-    proc = subprocess.Popen([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "10",
+    proc = subprocess.Popen([sys.executable, "-m", "tools.lab.campaign", "--golden", "committed", "--table", "1", "--gammas", "10",
                              "--cases", "paper+gt", "none+gt", "--drawing", str(FIXTURES / "three_dots.csv"), "--ideal",
                              "--jobs", "2", "--no-plots", "--first-instance", str(FIRST_INSTANCE), "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -66,7 +66,7 @@ def test_campaign_on_a_local_cluster_survives_a_killed_worker(tmp_path):
     for r in results:  # every run folder complete, made by the code of this tree
         report = json.loads((out / f"g{r['row']}_{r['case'].replace('+', '_')}_s1" / "report.json").read_text())
         assert report["phase"] == MissionPhase.COMPLETE and report["dots_painted"] == 4
-    rerun = subprocess.run([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "10",
+    rerun = subprocess.run([sys.executable, "-m", "tools.lab.campaign", "--golden", "committed", "--table", "1", "--gammas", "10",
                             "--cases", "paper+gt", "none+gt", "--drawing", str(FIXTURES / "three_dots.csv"), "--ideal",
                             "--no-plots", "--first-instance", str(FIRST_INSTANCE), "--out", str(out)],
                            capture_output=True, text=True, timeout=60)
@@ -107,12 +107,12 @@ def test_campaign_on_a_running_cluster_gets_its_runs_back_as_archives(tmp_path):
                                    "--nworkers", "1", "--no-dashboard", "--local-directory", str(worker_dir)],
                                   cwd=worker_dir, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         out = tmp_path / "campaign"
-        proc = subprocess.run([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "0",
+        proc = subprocess.run([sys.executable, "-m", "tools.lab.campaign", "--golden", "committed", "--table", "1", "--gammas", "0",
                                "--cases", "none+gt", "--drawing", str(drawing), "--scheduler", address,
                                "--first-instance", str(FIRST_INSTANCE + 20), "--out", str(out)],
                               capture_output=True, text=True, timeout=180)
         drawing.unlink()  # the drawing's content is in the provenance, not its path
-        rerun = subprocess.run([sys.executable, "-m", "tools.campaign", "--table", "1", "--gammas", "0",
+        rerun = subprocess.run([sys.executable, "-m", "tools.lab.campaign", "--golden", "committed", "--table", "1", "--gammas", "0",
                                 "--cases", "none+gt", "--drawing", str(FIXTURES / "three_dots.csv"), "--render-only",
                                 "--out", str(out)], capture_output=True, text=True, timeout=60)
     finally:

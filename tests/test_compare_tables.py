@@ -1,7 +1,7 @@
-"""tools.compare_tables: which cells of a re-flown campaign moved beyond their old spread."""
+"""tools.lab.compare_tables: which cells of a re-flown campaign moved beyond their old spread."""
 import json
 
-from tools.compare_tables import main
+from tools.lab.compare_tables import main
 
 
 def write_campaign(folder, rmse_by_run, dots_by_run=None):

@@ -1,11 +1,11 @@
-"""tools.frame_costs times the per-frame calls inside the real processes of a real run: its counts must be
+"""tools.lab.frame_costs times the per-frame calls inside the real processes of a real run: its counts must be
 the lockstep's own (5 control periods and 5 autopilot ticks in every 20 ms frame), and its shares a part
 of their loop."""
 import json
 import re
 
 from conftest import FIXTURES
-from tools.frame_costs import COLLECTOR, PER_PERIOD, TIMED, TRANSPORT, budget_ms_per_sim_s, main
+from tools.lab.frame_costs import COLLECTOR, PER_PERIOD, TIMED, TRANSPORT, budget_ms_per_sim_s, main
 
 
 def test_frame_costs_counts_the_lockstep_frame_in_both_processes(tmp_path):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import FIXTURES, run_dotpaint_all
-from tools.random_walls import write_random_walls
+from tools.lab.random_walls import write_random_walls
 from tools.results import rmse_cm_from_csv
 
 # the module fixture runs once, on one worker: the tests that use it go to that worker, the others anywhere

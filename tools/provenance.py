@@ -1,12 +1,8 @@
 """Where a result comes from: the code (commit, dirty tree), the packages, the inputs.
 
-Every ``report.json`` carries a provenance record; ``tools.campaign`` reuses a
-finished run only when the record matches what it would run now (same code,
-same packages, same arguments, same effective scenario and drawing).  "Same
-code" is the content of what a run executes (:data:`RUN_CODE_PATHSPEC`, as git
-blobs), not the commit: a commit of results, notes, tests or campaign tools
-leaves every finished run valid at the new HEAD, and a run is made again as soon
-as one line of its code moves.
+Every ``report.json`` carries a provenance record.  Whether a finished run still holds at other code is not
+decided here by the code's text but by its behaviour (``tools.lab.golden``): ``tools.lab.campaign`` reuses a
+run whose inputs are those it would run now (:func:`same_inputs`) and whose behaviour stamp is the code's now.
 """
 from __future__ import annotations
 
@@ -21,13 +17,9 @@ from pathlib import Path
 from dotpaint.scenario import Scenario
 
 REPO = Path(__file__).resolve().parents[1]
-CODE = ("dotpaint", "autopilot", "sim_bridge", "mission", "tools", "pyproject.toml")  # what a run executes
-# ...except the tools that schedule, compare, tabulate or time runs (a change of the record a run writes shows
-# in the record itself: these files cannot make a finished run's numbers stale)
-NOT_RUN_CODE = tuple(f"tools/{name}.py" for name in (
-    "bench_rtf", "calibrate", "calibrate_tracker", "campaign", "campaign_report", "compare_tables", "engine",
-    "instances", "frame_costs", "make_drawing", "proc_sampler", "provenance", "random_walls", "scorecard"))
-RUN_CODE_PATHSPEC = CODE + tuple(f":(exclude){path}" for path in NOT_RUN_CODE)
+# what a run executes: its "dirty" says whether this differs from the commit (not the README, results, tests
+# or the lab, which schedules and tabulates runs)
+RUN_CODE_PATHSPEC = ("dotpaint", "autopilot", "sim_bridge", "mission", "tools", "pyproject.toml", ":(exclude)tools/lab")
 PACKAGES = ("dotpaint", "numpy", "numba", "llvmlite", "mujoco", "pymavlink", "fastcrc", "filterpy", "eclipse-zenoh")
 
 
@@ -41,8 +33,8 @@ def _git(*args: str) -> str | None:
 
 @functools.lru_cache(maxsize=1)
 def code_provenance() -> dict:
-    """The code that runs: git commit, whether its code (:data:`RUN_CODE_PATHSPEC`; not the README,
-    results, tests or campaign tools) differs from it (and a hash of how), packages.
+    """The code that runs: git commit, whether its code (:data:`RUN_CODE_PATHSPEC`) differs from it (and a
+    hash of how), packages.
 
     A dirty tree's hash covers the diff of tracked files and the content of
     untracked ones, so two runs of the same uncommitted code still match.
@@ -69,28 +61,6 @@ def code_provenance() -> dict:
     return {"commit": commit, "dirty": dirty, "diff_sha256": diff_sha256, "packages": packages}
 
 
-@functools.lru_cache(maxsize=64)
-def code_tree_sha256(commit: str) -> str | None:
-    """The content of the run's code at ``commit`` (a hash of the blob ids of :data:`RUN_CODE_PATHSPEC`);
-    None: git does not know the commit (a record from a history this clone lacks)."""
-    listing = _git("ls-tree", "-r", commit, "--", *CODE) if commit and commit != "unknown" else None
-    if not listing:
-        return None
-    run_code = [line for line in listing.splitlines() if line.split("\t", 1)[1] not in NOT_RUN_CODE]
-    return hashlib.sha256("\n".join(run_code).encode()).hexdigest()
-
-
-def same_code(recorded: dict, expected: dict) -> bool:
-    """Whether two records ran the same code: the same run code (:func:`code_tree_sha256`, any commits), the same
-    uncommitted change on top (a dirty tree's diff is relative to its commit: then the commit too)."""
-    if recorded.get("dirty") or expected.get("dirty"):
-        return all(recorded.get(k) == expected.get(k) for k in ("commit", "dirty", "diff_sha256"))
-    if recorded.get("commit") == expected.get("commit"):
-        return True
-    tree = code_tree_sha256(recorded.get("commit", ""))
-    return tree is not None and tree == code_tree_sha256(expected.get("commit", ""))
-
-
 def sha256_of_file(path: str | Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
@@ -102,21 +72,21 @@ def scenario_sha256(scenario: Scenario) -> str:
     return hashlib.sha256(json.dumps(values, sort_keys=True, default=str).encode()).hexdigest()
 
 
-CODE_KEYS = ("commit", "dirty", "diff_sha256")  # compared by :func:`same_code`
+CODE_KEYS = ("commit", "dirty", "diff_sha256")  # which code: not an input (its behaviour is, tools.lab.golden)
 PLACE_ARGS = ("instance", "out", "quiet", "timeout", "no_plots")  # where and how a run is watched, not what it computes
 HASHED_PATH_ARGS = ("drawing", "scenario")  # where an input file was: its content is in drawing_ / scenario_sha256
 
 
-def same_run(recorded: dict | None, expected: dict) -> bool:
-    """Whether a report's provenance is the run ``expected`` describes: same code (:func:`same_code`),
-    same packages, same arguments apart from :data:`PLACE_ARGS` (and input paths: a worker of another
-    host reads its copy of the drawing), same scenario and drawing content."""
+def same_inputs(recorded: dict | None, expected: dict) -> bool:
+    """Whether a report's provenance is the run ``expected`` describes, whatever code made it: same packages,
+    same arguments apart from :data:`PLACE_ARGS` (and input paths: a worker of another host reads its copy of
+    the drawing), same scenario and drawing content."""
     if not recorded:
         return False
     def what(record: dict) -> dict:
         args = {k: v for k, v in record.get("run_args", {}).items() if k not in PLACE_ARGS + HASHED_PATH_ARGS}
         return {**{k: v for k, v in record.items() if k not in ("run_args",) + CODE_KEYS}, "run_args": args}
-    return same_code(recorded, expected) and what(recorded) == what(expected)
+    return what(recorded) == what(expected)
 
 
 def run_provenance(run_args: dict, scenario: Scenario, drawing: str | Path) -> dict:
