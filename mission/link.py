@@ -17,13 +17,12 @@ import time
 import tty
 from collections.abc import Iterator
 
-os.environ.setdefault("MAVLINK20", "1")
 
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from pymavlink.dialects.v20 import common as mavlink
 
-from dotpaint.mavlink_udp import (MAX_DATAGRAMS_PER_READ, Payload, bind_udp, enable_signing,  # noqa: E402
+from dotpaint.mavlink_udp import (MAX_DATAGRAMS_PER_READ, Payload, bind_udp, enable_signing,
                                   new_parser, pack_message, parse_datagram, receive_all)
-from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID  # noqa: E402
+from dotpaint.px4 import AUTOPILOT_COMPID, AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID
 
 PEER_SILENT_S = 2.0
 

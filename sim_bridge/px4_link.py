@@ -8,15 +8,13 @@ pose as external vision, as a motion-capture lab feeds a flight controller).
 from __future__ import annotations
 
 import math
-import os
 import select
 import socket
 
-os.environ.setdefault("MAVLINK20", "1")
 
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from pymavlink.dialects.v20 import common as mavlink
 
-from dotpaint.px4 import AUTOPILOT_SYSID  # noqa: E402
+from dotpaint.px4 import AUTOPILOT_SYSID
 
 SIMULATOR_COMPID = 51  # what PX4's Gazebo bridge uses as its component id (an otherwise unused one)
 ACCEPT_TIMEOUT_S = 60.0  # PX4 boots in ~1 s; a loaded machine at start-up takes longer

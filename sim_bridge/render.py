@@ -3,8 +3,9 @@
 The run's world (the scenario's wall, the placement, the drone on its pad)
 with every paint mark as a dark disc on the surface and every desired dot as
 a small grey sphere, seen from the room at an angle.  Needs an OpenGL
-context without a display: EGL by default (``MUJOCO_GL`` to choose another);
-without one it exits 3 saying why.
+context without a display: ``MUJOCO_GL`` chooses it before MuJoCo is imported
+(``dotpaint run`` starts this with EGL unless told otherwise); without one it
+exits 3 saying why.
 """
 from __future__ import annotations
 
@@ -14,13 +15,12 @@ import os
 import sys
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
+import mujoco
+import numpy as np
 
-from dotpaint.scenario import ScenarioError, load_scenario  # noqa: E402
-from sim_bridge import world  # noqa: E402
+from dotpaint.scenario import ScenarioError, load_scenario
+from sim_bridge import world
 
 MARK_RADIUS_M = 0.02  # the pad's print
 DESIRED_RADIUS_M = 0.008
@@ -95,7 +95,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sim_bridge.render: error: {exc}", file=sys.stderr)
         return 2
     except (mujoco.FatalError, RuntimeError, AttributeError, ImportError) as exc:  # no OpenGL context here
-        print(f"sim_bridge.render: no off-screen OpenGL ({os.environ['MUJOCO_GL']}): {exc}", file=sys.stderr)
+        print(f"sim_bridge.render: no off-screen OpenGL (MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r}; egl needs "
+              f"no display): {exc}", file=sys.stderr)
         return EXIT_NO_GL
     return 0
 

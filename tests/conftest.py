@@ -17,7 +17,9 @@ def pytest_configure(config):
     vo mission computer's EKF step) compiled into their cache, once.  On a fresh checkout the first import
     compiles them (~10 s of CPU); in every simulator the first tests start at once on 2 cores, that delayed
     the vehicle's first heartbeat past its clients' patience (seen on a clean clone: the mission computer
-    took the link for lost)."""
+    took the link for lost).  The tests' pymavlink clients speak MAVLink 2 (mavutil reads MAVLINK20 when it
+    picks a dialect module)."""
+    os.environ["MAVLINK20"] = "1"
     if not hasattr(config, "workerinput"):
         subprocess.run([sys.executable, "-c", "import sim_bridge.main, mission.localizer"], check=True)
 

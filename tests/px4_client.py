@@ -3,14 +3,12 @@ from __future__ import annotations
 
 import collections
 import math
-import os
 import time
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink
 
-from dotpaint.px4 import LinkPorts, Px4Mode  # noqa: E402
+from dotpaint.px4 import LinkPorts, Px4Mode
 
 
 class Client:

@@ -1,6 +1,5 @@
 """The autopilot and the mission computer as MAVLink peers on real UDP sockets."""
 import math
-import os
 import random
 import struct
 import time
@@ -8,19 +7,18 @@ import time
 import pytest
 import zenoh
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink
 
-from conftest import FIXTURES  # noqa: E402
-from dotpaint import bus, mission_items  # noqa: E402
-from dotpaint.drawing import Dot, load_drawing  # noqa: E402
-from dotpaint.mavlink_udp import (_parse_with_pymavlink, enable_signing, new_parser, pack_message,  # noqa: E402
+from conftest import FIXTURES
+from dotpaint import bus, mission_items
+from dotpaint.drawing import Dot, load_drawing
+from dotpaint.mavlink_udp import (_parse_with_pymavlink, enable_signing, new_parser, pack_message,
                                   parse_datagram, payload_encoder)
-from dotpaint.px4 import LinkPorts, Px4Mode  # noqa: E402
-from sim_bridge.main import FRAME_TICKS  # noqa: E402
-from sim_bridge.vehicle import CONTROL_DT_S  # noqa: E402
-from tools import gcs  # noqa: E402
+from dotpaint.px4 import LinkPorts, Px4Mode
+from sim_bridge.main import FRAME_TICKS
+from sim_bridge.vehicle import CONTROL_DT_S
+from tools import gcs
 
 
 def start_vehicle(processes, instance: int, lockstep: bool = False, speed: float = 1.0):

@@ -13,16 +13,15 @@ import sys
 import time
 from pathlib import Path
 
-os.environ.setdefault("MAVLINK20", "1")
 
-from pymavlink import mavutil, mavwp  # noqa: E402
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from pymavlink import mavutil, mavwp
+from pymavlink.dialects.v20 import common as mavlink
 
-from dotpaint import mission_items  # noqa: E402
-from dotpaint.checks import InputError, check_drawing  # noqa: E402
-from dotpaint.drawing import DrawingError, default_drawing_path, load_drawing  # noqa: E402
-from dotpaint.mavlink_udp import enable_signing, read_key_file  # noqa: E402
-from dotpaint.px4 import AUTOPILOT_SYSID, GCS_COMPID, GCS_SYSID, MISSION_COMPUTER_COMPID, LinkPorts  # noqa: E402
+from dotpaint import mission_items
+from dotpaint.checks import InputError, check_drawing
+from dotpaint.drawing import DrawingError, default_drawing_path, load_drawing
+from dotpaint.mavlink_udp import enable_signing, read_key_file
+from dotpaint.px4 import AUTOPILOT_SYSID, GCS_COMPID, GCS_SYSID, MISSION_COMPUTER_COMPID, LinkPorts
 
 ITEM_TIMEOUT_S = 1.5  # wait for the next request before re-sending
 MAX_RETRIES = 5
@@ -157,6 +156,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> int:
+    os.environ["MAVLINK20"] = "1"  # before mavutil picks its dialect module: MAVLink 2 framing (signing)
     args = parse_args(argv)
     try:
         dots = load_drawing(args.drawing)

@@ -491,7 +491,7 @@ def start_render_3d(args: argparse.Namespace, out: Path, log) -> subprocess.Pope
     """wall_3d.png by MuJoCo off-screen (the simulator's model of the world: its own process)."""
     return subprocess.Popen([sys.executable, "-m", "sim_bridge.render", "--scenario", str(out / "scenario.toml"),
                              "--dots", str(out / "dots.csv"), "--out", str(out / "wall_3d.png")],
-                            stdout=log, stderr=subprocess.STDOUT)
+                            stdout=log, stderr=subprocess.STDOUT, env={"MUJOCO_GL": "egl", **os.environ})
 
 
 def wait_for_zenoh(session: zenoh.Session, vehicle: str, procs: dict[str, subprocess.Popen], stop: "StopRequest",

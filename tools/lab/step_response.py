@@ -18,14 +18,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-os.environ.setdefault("MAVLINK20", "1")
 
-from pymavlink import mavutil  # noqa: E402
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink
 
-from dotpaint.lifecycle import LAUNCHER_PID_ENV  # noqa: E402
-from dotpaint.px4 import TYPE_MASK_POSITION_YAW, LinkPorts, Px4Mode, find_px4_dir  # noqa: E402
-from tools.provenance import code_provenance  # noqa: E402
+from dotpaint.lifecycle import LAUNCHER_PID_ENV
+from dotpaint.px4 import TYPE_MASK_POSITION_YAW, LinkPorts, Px4Mode, find_px4_dir
+from tools.provenance import code_provenance
 
 WALL_LIMIT_S = 120.0
 TICK_S = 0.02
@@ -152,6 +151,7 @@ def render(results: dict[str, dict[str, StepMetrics]], command: str, commit: str
 
 
 def main(argv: list[str] | None = None) -> int:
+    os.environ["MAVLINK20"] = "1"  # before mavutil picks its dialect module: MAVLink 2 framing
     p = argparse.ArgumentParser(prog="python -m tools.lab.step_response", description=__doc__)
     p.add_argument("--px4-dir", help="PX4 SITL build folder (default $DOTPAINT_PX4_DIR)")
     p.add_argument("--instance", type=int, default=30)
