@@ -30,7 +30,7 @@ from dotpaint.px4 import (AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID, TYPE_MASK_PO
 from mission.actions import VehicleActions
 from mission.drawing_upload import DrawingReceiver
 from dotpaint.wall import PROJECTIONS
-from dotpaint.choices import Estimator, Localization, WallModel, values
+from dotpaint.choices import Estimator, Localization, WallModel
 from mission.estimator_choice import make_estimator
 from mission.estimators import RigidEstimate
 from mission.journal import Journal
@@ -47,7 +47,7 @@ STALL_S = 1.0  # a loop pass this much later than the last (wall clock): this pr
 STATUS_REPEAT_S = 1.0  # the status is put again this often: a late or reconnected listener sees the last one
 # Localisation error at contacts, as it matters to the wall fit: ground truth, or the tracker + EKF,
 # whose drift moves contacts 3-6 cm off a line fitted over the ~150 s a segment takes.
-CONTACT_SIGMA_M = {"gt": 0.002, "vo": 0.015}
+CONTACT_SIGMA_M = {Localization.GT: 0.002, Localization.VO: 0.015}
 HEARTBEAT_S = 1.0
 _SET_POSITION_TARGET = payload_encoder(mavlink.MAVLink_set_position_target_local_ned_message)  # once a frame
 
@@ -63,8 +63,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                                         "computer, as with a real PX4)")
     p.add_argument("--target-system", type=int, default=AUTOPILOT_SYSID, help="the autopilot's MAVLink system id")
     p.add_argument("--signing-key", type=Path, help="MAVLink 2 signing key file: sign everything, accept only signed")
-    p.add_argument("--estimator", default="paper", choices=values(Estimator))
-    p.add_argument("--wall-model", default="flat", choices=values(WallModel),
+    p.add_argument("--estimator", default=Estimator.PAPER, type=Estimator, choices=list(Estimator))
+    p.add_argument("--wall-model", default=WallModel.FLAT, type=WallModel, choices=list(WallModel),
                    help="what the operator knows: a flat wall, or flat segments of unknown number and angles")
     p.add_argument("--projection", default="viewer", choices=PROJECTIONS,
                    help="desired dot positions on a segmented wall: viewer (paper eq. 15) or fresco (unrolled)")
@@ -120,7 +120,7 @@ class MissionComputer:
     def __init__(self, args: argparse.Namespace, session: zenoh.Session):
         self.args = args
         self.localization = None
-        if args.localization == "vo":
+        if args.localization == Localization.VO:
             # imported only here: filterpy pulls in scipy.stats (0.9 s of start-up a gt run does not need)
             from mission.onboard_localization import OnboardLocalization
             self.localization = OnboardLocalization()
@@ -128,7 +128,7 @@ class MissionComputer:
         self.link = (SerialVehicleLink(args.host, args.port, args.target_system, key) if args.serial
                      else VehicleLink(args.port, args.target_system, key, args.host))
         self.camera = CameraLink(*args.camera) if args.camera is not None else None
-        self.vehicle = VehicleState(use_local_position=args.localization == "gt")
+        self.vehicle = VehicleState(use_local_position=args.localization == Localization.GT)
         self.publisher = StatePublisher(session, args.vehicle)
         self.actions = VehicleActions(self.link.send, self.link.mav, self.vehicle)
         initial = RigidEstimate(np.array([0.0, -args.nominal_distance, args.home_height]), 0.0, 0)

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dotpaint.airframe import PAD_DIAMETER_M
+from dotpaint.choices import Estimator, Localization
 
 
 @dataclass(frozen=True)
@@ -65,11 +66,11 @@ class PainterConfig:
 BEST_PAINTER = {"aim_pad": True, "hold_gain_per_s": 4.5, "abort_cross_track_m": PAD_DIAMETER_M / 2.0}
 
 
-def painter_config(estimator: str, localization: str, **fields) -> PainterConfig:
+def painter_config(estimator: Estimator, localization: Localization, **fields) -> PainterConfig:
     """The painter for an estimator and a localisation: ``best``'s (:data:`BEST_PAINTER`), whose break-off needs
     the touch's distance known to millimetres where the painter steers: ground truth, not vo."""
-    best = dict(BEST_PAINTER) if estimator == "best" else {}
-    if localization != "gt":
+    best = dict(BEST_PAINTER) if estimator == Estimator.BEST else {}
+    if localization != Localization.GT:
         best.pop("abort_cross_track_m", None)
     return PainterConfig(**fields, **best)
 

@@ -31,6 +31,7 @@ from autopilot.params import ParamStore
 from autopilot.streams import LinkState
 from autopilot.vision_source import VisionPositionSource
 from dotpaint import bus
+from dotpaint.choices import Localization
 from dotpaint.lifecycle import freeze_startup_heap
 from dotpaint.mavlink_udp import PortInUse
 from dotpaint.ports import Port, check_free
@@ -50,7 +51,7 @@ LOCKSTEP_RESEND_S = 0.01  # an overdue answer: the frame (or its answer) was los
 class SimRunner(WorldHost):
     def __init__(self, args: argparse.Namespace, session: zenoh.Session):
         api_config = next(link for link in args.links if link.name == "api")
-        vo_mode = args.localization == "vo"
+        vo_mode = args.localization == Localization.VO
         super().__init__(args, session, ground_truth_source=not vo_mode, tracker_signing_key=api_config.signing_key)
         tlog = None
         if args.tlog is not None:

@@ -12,6 +12,7 @@ import zenoh
 
 from autopilot.hal import PoseSample
 from dotpaint import bus, frames
+from dotpaint.choices import Localization
 from dotpaint.lifecycle import stop_on_signals
 from sim_bridge import world
 from sim_bridge.battery import BatteryParams
@@ -34,7 +35,7 @@ class WorldHost:
         scenario = args.world
         self.args = args
         self.stop = False
-        vo_mode = args.localization == "vo"
+        vo_mode = args.localization == Localization.VO
         wall = scenario.wall_geometry() if scenario.world.walls else None
         self.vehicle = SimVehicle(world.Placement.from_section(scenario.placement), seed=args.seed,
                                   battery=BatteryParams(capacity_mah=scenario.battery.capacity_mah), wall=wall,

@@ -339,7 +339,7 @@ def main(argv: list[str] | None = None) -> int:
                    "--url", f"udpin:127.0.0.1:{mission_port}", "--instance", str(args.instance),
                    "--journal", str(journal), "--wait-listener", "10", *signing,
                    *(["--return-battery", str(args.return_battery)] if args.return_battery is not None else []),
-                   *(["--camera-url", f"udpin:127.0.0.1:{ports.camera}"] if px4 and args.localization == "vo" else [])]
+                   *(["--camera-url", f"udpin:127.0.0.1:{ports.camera}"] if px4 and args.localization == Localization.VO else [])]
     autopilot = (["--autopilot", "px4", "--px4-dir", args.px4_dir, "--speed", str(args.speed)] if px4
                  else ["--lockstep", "--tlog", str(out / "flight.tlog")])
     lockstep_timeout = args.lockstep_timeout or (0.5 if any(f.kind == "stop-mission" for f in faults) else None)

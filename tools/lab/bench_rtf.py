@@ -30,6 +30,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from dotpaint.choices import Localization
 from dotpaint.drawing import Dot, save_drawing
 from tools.lab.proc_sampler import TreeSampler
 from tools.provenance import REPO, code_provenance
@@ -232,7 +233,8 @@ def render(runs: list[BenchRun], grids: list[BenchRun], limit: dict, wall_s: flo
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m tools.lab.bench_rtf", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--localizations", nargs="+", default=["gt", "vo"])
+    p.add_argument("--localizations", nargs="+", type=Localization, choices=list(Localization),
+                   default=list(Localization))
     p.add_argument("--worlds", nargs="+", default=["rough", "ideal"], choices=["rough", "ideal"],
                    help="the 140-dot missions in the scenario's rough world and in the ideal one (--ideal)")
     p.add_argument("--grids", type=int, nargs="*", default=sorted(GRID_SHAPES), choices=sorted(GRID_SHAPES),
