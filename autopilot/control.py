@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -16,7 +17,6 @@ import numpy as np
 from autopilot.hal import AirframeParams, PoseSample
 from dotpaint import frames
 from dotpaint.frames import STANDARD_GRAVITY_MPS2
-
 
 
 @dataclass
@@ -44,6 +44,39 @@ class ControlGains:
 
 
 Vec3 = tuple[float, float, float]
+
+
+class CascadeGains(NamedTuple):
+    """What :func:`_cascade` reads, by name: :class:`ControlGains` with the rate gains as torque per rad/s
+    (times the airframe's inertia), in plain floats (a record numba passes by value)."""
+
+    pos_p_n: float
+    pos_p_e: float
+    pos_p_d: float
+    vel_p_n: float
+    vel_p_e: float
+    vel_p_d: float
+    vel_i_n: float
+    vel_i_e: float
+    vel_i_d: float
+    att_p_x: float
+    att_p_y: float
+    att_p_z: float
+    rate_torque_p_x: float  # N m per rad/s
+    rate_torque_p_y: float
+    rate_torque_p_z: float
+    max_vel_xy_mps: float
+    max_vel_up_mps: float
+    max_vel_down_mps: float
+    max_tilt_rad: float
+    vel_i_limit_mps2: float
+
+    @classmethod
+    def of(cls, gains: ControlGains, inertia_kgm2: Vec3) -> "CascadeGains":
+        rate_torque_p = (i * p for i, p in zip(inertia_kgm2, gains.rate_p))
+        return cls(*(float(v) for v in (*gains.pos_p, *gains.vel_p, *gains.vel_i, *gains.att_p, *rate_torque_p,
+                                        gains.max_vel_xy_mps, gains.max_vel_up_mps, gains.max_vel_down_mps,
+                                        gains.max_tilt_rad, gains.vel_i_limit_mps2)))
 
 
 @dataclass
@@ -83,10 +116,7 @@ class MulticopterController:
 
     def set_gains(self, gains: ControlGains) -> None:
         self.gains = gains
-        rate_torque_p = tuple(i * p for i, p in zip(self._inertia, gains.rate_p))
-        self._gains = np.array([*gains.pos_p, *gains.vel_p, *gains.vel_i, *gains.att_p, *rate_torque_p,
-                                gains.max_vel_xy_mps, gains.max_vel_up_mps, gains.max_vel_down_mps,
-                                gains.max_tilt_rad, gains.vel_i_limit_mps2])
+        self._gains = CascadeGains.of(gains, self._inertia)
 
     def reset(self) -> None:
         self._vel_integral[:] = 0.0
@@ -118,34 +148,34 @@ def _unit(v):
 
 
 # typed: compiled (or loaded from the cache) at import, not at its first call in flight (README, "Speed")
-@numba.njit("(float64, float64[:], float64[:], float64, float64, float64[:], float64[:], float64[:, :], "
-            "float64[:], float64[:], float64[:], float64[:, :], float64, float64)", cache=True)
-def _cascade(dt_s, sp_position, sp_velocity, yaw, yaw_rate, position, velocity, r, gyro, gains, integral, mix,
+@numba.njit((numba.float64, numba.float64[:], numba.float64[:], numba.float64, numba.float64, numba.float64[:],
+             numba.float64[:], numba.float64[:, :], numba.float64[:], numba.typeof(CascadeGains(*[0.0] * 20)),
+             numba.float64[:], numba.float64[:, :], numba.float64, numba.float64), cache=True)
+def _cascade(dt_s, sp_position, sp_velocity, yaw, yaw_rate, position, velocity, r, gyro, g, integral, mix,
              mass_kg, full_thrust_n):
     """P position, PID velocity, geometric attitude, P rate, quad-X mix: (4 motors, thrust, 3 acceleration).
 
-    ``gains``: pos_p, vel_p, vel_i, att_p, rate torque p (3 each), then max xy / up / down speed, max tilt
-    and the velocity integral's limit.  ``integral`` is updated in place.  NaN ``sp_position``: no position.
+    ``integral`` is updated in place.  NaN ``sp_position``: no position.
     """
     vx, vy, vz = sp_velocity[0], sp_velocity[1], sp_velocity[2]
     if not math.isnan(sp_position[0]):
-        vx = vx + gains[0] * (sp_position[0] - position[0])
-        vy = vy + gains[1] * (sp_position[1] - position[1])
-        vz = vz + gains[2] * (sp_position[2] - position[2])
-    max_xy_mps = gains[15]
+        vx = vx + g.pos_p_n * (sp_position[0] - position[0])
+        vy = vy + g.pos_p_e * (sp_position[1] - position[1])
+        vz = vz + g.pos_p_d * (sp_position[2] - position[2])
+    max_xy_mps = g.max_vel_xy_mps
     xy = math.hypot(vx, vy)
     if xy > max_xy_mps:
         scale = max_xy_mps / xy
         vx, vy = vx * scale, vy * scale
-    sx, sy, sz = vx, vy, min(max(vz, -gains[16]), gains[17])
+    sx, sy, sz = vx, vy, min(max(vz, -g.max_vel_up_mps), g.max_vel_down_mps)
     ex, ey, ez = sx - velocity[0], sy - velocity[1], sz - velocity[2]
-    lim = gains[19]
-    ix = min(max(integral[0] + gains[6] * ex * dt_s, -lim), lim)
-    iy = min(max(integral[1] + gains[7] * ey * dt_s, -lim), lim)
-    iz = min(max(integral[2] + gains[8] * ez * dt_s, -lim), lim)
+    lim = g.vel_i_limit_mps2
+    ix = min(max(integral[0] + g.vel_i_n * ex * dt_s, -lim), lim)
+    iy = min(max(integral[1] + g.vel_i_e * ey * dt_s, -lim), lim)
+    iz = min(max(integral[2] + g.vel_i_d * ez * dt_s, -lim), lim)
     integral[0], integral[1], integral[2] = ix, iy, iz
-    ax, ay, az = gains[3] * ex + ix, gains[4] * ey + iy, gains[5] * ez + iz
-    max_acc_xy = STANDARD_GRAVITY_MPS2 * math.tan(gains[18])
+    ax, ay, az = g.vel_p_n * ex + ix, g.vel_p_e * ey + iy, g.vel_p_d * ez + iz
+    max_acc_xy = STANDARD_GRAVITY_MPS2 * math.tan(g.max_tilt_rad)
     xy = math.hypot(ax, ay)
     if xy > max_acc_xy:
         ax, ay = ax * max_acc_xy / xy, ay * max_acc_xy / xy
@@ -163,11 +193,11 @@ def _cascade(dt_s, sp_position, sp_velocity, yaw, yaw_rate, position, velocity, 
     e12 = yd[0] * r[0, 2] + yd[1] * r[1, 2] + yd[2] * r[2, 2]
     e20 = zd[0] * r[0, 0] + zd[1] * r[1, 0] + zd[2] * r[2, 0]
     e21 = zd[0] * r[0, 1] + zd[1] * r[1, 1] + zd[2] * r[2, 1]
-    rate_x, rate_y = -gains[9] * (0.5 * (e21 - e12)), -gains[10] * (0.5 * (e02 - e20))
-    rate_z = -gains[11] * (0.5 * (e10 - e01)) + yaw_rate
-    tx = gains[12] * (rate_x - gyro[0])
-    ty = gains[13] * (rate_y - gyro[1])
-    tz = gains[14] * (rate_z - gyro[2])
+    rate_x, rate_y = -g.att_p_x * (0.5 * (e21 - e12)), -g.att_p_y * (0.5 * (e02 - e20))
+    rate_z = -g.att_p_z * (0.5 * (e10 - e01)) + yaw_rate
+    tx = g.rate_torque_p_x * (rate_x - gyro[0])
+    ty = g.rate_torque_p_y * (rate_y - gyro[1])
+    tz = g.rate_torque_p_z * (rate_z - gyro[2])
     m = [min(max((mix[k, 0] * thrust + mix[k, 1] * tx + mix[k, 2] * ty + mix[k, 3] * tz) / full_thrust_n, 0.0), 1.0)
          for k in range(4)]
     return m[0], m[1], m[2], m[3], thrust, ax, ay, az

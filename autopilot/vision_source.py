@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -35,7 +36,6 @@ import numpy as np
 from autopilot.hal import ImuSample, PoseSample
 from dotpaint.frames import STANDARD_GRAVITY_MPS2
 from dotpaint import frames
-
 
 
 ALIGNED_TILT_RAD = math.radians(5.0)  # estimated up vs the accelerometer's, disarmed: beyond it, realign
@@ -47,6 +47,14 @@ DEAD_RECKON_AFTER_S = 0.1  # vision older than this (3-5 of its periods): integr
 TILT_CHECK_MAX_AGE_S = 0.5  # a tilt check older than this (no still, disarmed sample since) is unknown
 
 
+class AttitudeFilterGains(NamedTuple):
+    """What :func:`_attitude_step` reads, by name (a record numba passes by value)."""
+
+    tilt_p_radps: float  # Mahony k_p: rad/s per unit of tilt error
+    gyro_bias_i: float  # Mahony k_i: the gyro's turn-on bias
+    gravity_gate_mps2: float  # the accelerometer is a tilt reference only while | |f| - g | is below this
+
+
 class VisionPositionSource:
     """The attitude filter runs at the IMU rate: its step is one compiled call (:func:`_attitude_step`)."""
 
@@ -54,13 +62,10 @@ class VisionPositionSource:
                  gate_mps2: float = 0.1, yaw_gain: float = 1.0):
         """Gains tuned in simulation: 0.5-0.6 deg rms tilt error in 2 m steps (0.5/0.5 m/s^2 gate: 1.8)."""
         self.timeout_s = timeout_s
-        self.accel_gain = accel_gain  # rad/s per unit of tilt error (Mahony k_p)
-        self.gyro_bias_gain = gyro_bias_gain  # Mahony k_i: the gyro's turn-on bias
-        self.gate = gate_mps2  # use the accelerometer only when it reads ~ g
         self.yaw_gain = yaw_gain
         self.gyro_bias = np.zeros(3)
         self._r = np.eye(3)  # r_ned_from_frd
-        self._gains = np.array([self.accel_gain, self.gyro_bias_gain, self.gate])  # what _attitude_step reads
+        self.gains = AttitudeFilterGains(float(accel_gain), float(gyro_bias_gain), float(gate_mps2))
         self._vision_time_s = -math.inf
         self._position = np.zeros(3)
         self._velocity = np.zeros(3)
@@ -105,7 +110,7 @@ class VisionPositionSource:
         yaw_rate = 0.0  # about R^T (0, 0, 1): toward the vision heading
         if self._vision_yaw is not None:
             yaw_rate = self.yaw_gain * frames.wrap_angle_rad(self._vision_yaw - frames.yaw_of_rotmat(self._r))
-        self._r = _attitude_step(self._r, self.gyro_bias, gyro, accel, dt, yaw_rate, self._gains)
+        self._r = _attitude_step(self._r, self.gyro_bias, gyro, accel, dt, yaw_rate, self.gains)
         self._steps += 1
         if self._steps % 50 == 0:
             self._r = _orthonormal(self._r)  # rounding creeps in slowly: an SVD now and then is enough
@@ -155,22 +160,23 @@ class VisionPositionSource:
 
 
 # typed: compiled (or loaded from the cache) at import, not at its first call in flight (README, "Speed")
-@numba.njit("(float64[:, :], float64[:], float64[:], float64[:], float64, float64, float64[:])", cache=True)
+@numba.njit((numba.float64[:, :], numba.float64[:], numba.float64[:], numba.float64[:], numba.float64, numba.float64,
+             numba.typeof(AttitudeFilterGains(0.0, 0.0, 0.0))), cache=True)
 def _attitude_step(r, gyro_bias, gyro, accel, dt, yaw_rate, gains):
     """One IMU sample of the complementary filter: the new R (a new array); ``gyro_bias`` is updated in place.
 
-    The gyro minus its bias, plus (while the accelerometer reads only gravity: |f| - g within ``gains[2]``)
-    the tilt error's correction (Mahony: k_p ``gains[0]``, k_i ``gains[1]``), plus ``yaw_rate`` about
+    The gyro minus its bias, plus (while the accelerometer reads only gravity: |f| - g within the gate)
+    the tilt error's correction (Mahony's k_p and k_i), plus ``yaw_rate`` about
     R^T (0, 0, 1); then R times the exponential of the rotation over ``dt`` (Rodrigues).
     """
     wx, wy, wz = gyro[0] - gyro_bias[0], gyro[1] - gyro_bias[1], gyro[2] - gyro_bias[2]
     fx, fy, fz = accel[0], accel[1], accel[2]
     norm = math.sqrt(fx * fx + fy * fy + fz * fz)
-    if abs(norm - STANDARD_GRAVITY_MPS2) < gains[2]:  # only gravity: a tilt reference
+    if abs(norm - STANDARD_GRAVITY_MPS2) < gains.gravity_gate_mps2:  # only gravity: a tilt reference
         ux, uy, uz = fx / norm, fy / norm, fz / norm  # at rest the specific force points up
         px, py, pz = -r[2, 0], -r[2, 1], -r[2, 2]  # "up" predicted in the body: R^T (0, 0, -1)
         ex, ey, ez = uy * pz - uz * py, uz * px - ux * pz, ux * py - uy * px
-        k, kb = gains[0], gains[1]
+        k, kb = gains.tilt_p_radps, gains.gyro_bias_i
         wx, wy, wz = wx + k * ex, wy + k * ey, wz + k * ez
         gyro_bias[0] = gyro_bias[0] - kb * ex * dt
         gyro_bias[1] = gyro_bias[1] - kb * ey * dt

@@ -17,6 +17,7 @@ from __future__ import annotations
 import collections
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -37,6 +38,18 @@ class LocalizerParams:
     initial_bias_sigma_mps2: float = 0.1
 
 
+class ProcessNoise(NamedTuple):
+    """What :func:`_propagate` adds to the covariance, by name (a record numba passes by value)."""
+
+    accel_var_per_step: float  # (m/s^2)^2: white acceleration noise of one (averaged) prediction step
+    bias_walk_var_per_s: float  # (m/s^2)^2 per s: the accelerometer bias's random walk
+    scale_walk_var_per_s: float  # per s: the map scale's random walk
+
+    @classmethod
+    def of(cls, p: LocalizerParams) -> "ProcessNoise":
+        return cls(p.accel_noise_mps2 ** 2 / IMU_PER_STEP, p.bias_walk_mps2 ** 2, p.scale_walk ** 2)
+
+
 class VioLocalizer:
     def __init__(self, params: LocalizerParams | None = None):
         self.params = params or LocalizerParams()
@@ -45,8 +58,7 @@ class VioLocalizer:
         self.time_s: float | None = None
         self._history: collections.deque = collections.deque()
         self._pending: list[np.ndarray] = []
-        p = self.params  # the acceleration's variance per step (averaged samples), the walks' per second
-        self._noise = np.array([p.accel_noise_mps2 ** 2 / IMU_PER_STEP, p.bias_walk_mps2 ** 2, p.scale_walk ** 2])
+        self._noise = ProcessNoise.of(self.params)
         self._restart(keep_bias=False)
 
     # -- state ------------------------------------------------------------------
@@ -117,8 +129,12 @@ class VioLocalizer:
 
 
 # typed: compiled (or loaded from the cache) at import, not at the first tracker pose (README, "Speed")
-@numba.njit("Tuple((float64[:], float64[:, :]))(float64[:], float64[:, :], float64, float64[:], float64[:, :], "
-            "float64[:])", cache=True)
+_NOISE_TYPE = numba.typeof(ProcessNoise(0.0, 0.0, 0.0))
+
+
+@numba.njit(numba.types.Tuple((numba.float64[:], numba.float64[:, :]))(
+    numba.float64[:], numba.float64[:, :], numba.float64, numba.float64[:], numba.float64[:, :], _NOISE_TYPE),
+    cache=True)
 def _propagate(x, p, dt, accel, r, noise):
     """One prediction step (new arrays): p += v dt + a dt^2/2, v += a dt with a = R (f - b) + g, the bias
     and the scale kept; P = F P F^T + Q, Q of white acceleration noise and random-walk bias and scale
@@ -151,7 +167,7 @@ def _propagate(x, p, dt, accel, r, noise):
             for k in range(10):
                 acc += fp[i, k] * f[j, k]
             p_new[i, j] = acc
-    qa, bias_walk2, scale_walk2 = noise[0], noise[1], noise[2]
+    qa, bias_walk2, scale_walk2 = noise.accel_var_per_step, noise.bias_walk_var_per_s, noise.scale_walk_var_per_s
     for i in range(3):
         p_new[i, i] += qa * dt ** 4 / 4
         p_new[i, 3 + i] += qa * dt ** 3 / 2
@@ -162,8 +178,9 @@ def _propagate(x, p, dt, accel, r, noise):
     return x_new, p_new
 
 
-@numba.njit("Tuple((float64[:, :], float64[:, :, :]))(float64[:], float64[:, :], float64[:], float64[:, :], "
-            "float64[:, :, :], float64[:])", cache=True)
+@numba.njit(numba.types.Tuple((numba.float64[:, :], numba.float64[:, :, :]))(
+    numba.float64[:], numba.float64[:, :], numba.float64[:], numba.float64[:, :], numba.float64[:, :, :], _NOISE_TYPE),
+    cache=True)
 def _propagate_all(x, p, dts, accels, rs, noise):
     """:func:`_propagate` over the steps since a tracker image: the state and covariance after each."""
     n = dts.shape[0]

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -93,6 +94,45 @@ def _discretised(a: np.ndarray, b: np.ndarray, dt_s: float) -> tuple[np.ndarray,
     return f, np.linalg.cholesky((q + q.T) / 2.0)
 
 
+class DrydenFilters(NamedTuple):
+    """The discrete Dryden filters :func:`_dryden_step` runs, by name: u first order (x' = f x + g n, gust c x),
+    v and w second order (x' = F x + G n with F and G row by row, gust C x); sigma is in the c's."""
+
+    u_f: float
+    u_g: float
+    u_c: float
+    v_f00: float
+    v_f01: float
+    v_f10: float
+    v_f11: float
+    v_g00: float
+    v_g01: float
+    v_g10: float
+    v_g11: float
+    v_c0: float
+    v_c1: float
+    w_f00: float
+    w_f01: float
+    w_f10: float
+    w_f11: float
+    w_g00: float
+    w_g01: float
+    w_g10: float
+    w_g11: float
+    w_c0: float
+    w_c1: float
+
+    @classmethod
+    def of(cls, f: np.ndarray, g: np.ndarray, c: np.ndarray) -> "DrydenFilters":
+        """From the block-diagonal (F, G, C) of the three filters, states (u, v1, v2, w1, w2)."""
+        return cls(*(float(v) for v in (f[0, 0], g[0, 0], c[0, 0],
+                                        *f[1:3, 1:3].ravel(), *g[1:3, 1:3].ravel(), *c[1, 1:3],
+                                        *f[3:5, 3:5].ravel(), *g[3:5, 3:5].ravel(), *c[2, 3:5])))
+
+
+NO_GUSTS = DrydenFilters(*[0.0] * len(DrydenFilters._fields))
+
+
 class DrydenTurbulence:
     """Gust velocity in R_w: u along x_w (along the wall), v along y_w, w up.
 
@@ -118,34 +158,36 @@ class DrydenTurbulence:
         p = linalg.solve_discrete_lyapunov(f, g @ g.T)
         x = np.linalg.cholesky(p + 1e-15 * np.eye(len(p))) @ rng.normal(size=len(p))
         self.state = x  # the filters' state, advanced in place
-        # u: first order (f, g, c); v, w: second order (F and G row by row, then C) -- see _dryden_step
-        self.coefficients = np.array([f[0, 0], g[0, 0], c[0, 0],
-                                      *f[1:3, 1:3].ravel(), *g[1:3, 1:3].ravel(), *c[1, 1:3],
-                                      *f[3:5, 3:5].ravel(), *g[3:5, 3:5].ravel(), *c[2, 3:5]])
-        self.wind_w_mps = _dryden_output(self.state, self.coefficients)
+        self.matrices = (f, g, c)  # x' = F x + G n, gust = C x': what the compiled step is held to (tests)
+        self.filters = DrydenFilters.of(f, g, c)
+        self.wind_w_mps = _dryden_output(self.state, self.filters)
 
     def step(self, n) -> tuple[float, float, float]:
         """Advance one period driven by ``n``: NOISE_WIDTH standard normal numbers."""
-        self.wind_w_mps = _dryden_step(self.state, self.coefficients, np.asarray(n, dtype=float))
+        self.wind_w_mps = _dryden_step(self.state, self.filters, np.asarray(n, dtype=float))
         return self.wind_w_mps
 
 
 @numba.njit(cache=True)
-def _dryden_output(x, coef):
-    return coef[2] * x[0], coef[11] * x[1] + coef[12] * x[2], coef[21] * x[3] + coef[22] * x[4]
+def _dryden_output(x, d):
+    return d.u_c * x[0], d.v_c0 * x[1] + d.v_c1 * x[2], d.w_c0 * x[3] + d.w_c1 * x[4]
 
 
 @numba.njit(cache=True)
-def _dryden_step(x, coef, n):
+def _second_order_step(x, k, n, f00, f01, f10, f11, g00, g01, g10, g11):
+    """x[k:k+2] = F x[k:k+2] + G n[k:k+2], in place, in that order of additions."""
+    a, b = x[k], x[k + 1]
+    x[k] = (f00 * a + f01 * b) + (g00 * n[k] + g01 * n[k + 1])
+    x[k + 1] = (f10 * a + f11 * b) + (g10 * n[k] + g11 * n[k + 1])
+
+
+@numba.njit(cache=True)
+def _dryden_step(x, d, n):
     """One period of the three shaping filters (x advanced in place); the gust (u, v, w)."""
-    x[0] = coef[0] * x[0] + coef[1] * n[0]
-    for k, base in ((1, 3), (3, 13)):  # v, w: x_k+1 = F x_k + G n_k, in that order of additions
-        a, b = x[k], x[k + 1]
-        f00, f01, f10, f11 = coef[base], coef[base + 1], coef[base + 2], coef[base + 3]
-        g00, g01, g10, g11 = coef[base + 4], coef[base + 5], coef[base + 6], coef[base + 7]
-        x[k] = (f00 * a + f01 * b) + (g00 * n[k] + g01 * n[k + 1])
-        x[k + 1] = (f10 * a + f11 * b) + (g10 * n[k] + g11 * n[k + 1])
-    return _dryden_output(x, coef)
+    x[0] = d.u_f * x[0] + d.u_g * n[0]
+    _second_order_step(x, 1, n, d.v_f00, d.v_f01, d.v_f10, d.v_f11, d.v_g00, d.v_g01, d.v_g10, d.v_g11)
+    _second_order_step(x, 3, n, d.w_f00, d.w_f01, d.w_f10, d.w_f11, d.w_g00, d.w_g01, d.w_g10, d.w_g11)
+    return _dryden_output(x, d)
 
 
 @numba.njit(cache=True)
@@ -186,6 +228,15 @@ def _wall_distance(segments, x_m, y_m):
     return (vx - x_m) * nx + (vy - y_m) * ny, nx, ny
 
 
+class PeriodConstants(NamedTuple):
+    """What the compiled period reads of the rough world's switches, by name (a record numba passes by value)."""
+
+    ground_effect: bool
+    ripple_sigma: float  # the motors' thrust ripple, 1 sigma, as a fraction of thrust
+    wall_suction_coefficient: float  # c of :func:`wall_suction_n`
+    arm_length_m: float  # the rotor pairs' distance nearer and farther than the centre
+
+
 @dataclass(frozen=True)
 class MotorImperfection:
     """Per-motor thrust coefficients (drawn once) and the ripple's 1 sigma."""
@@ -219,11 +270,10 @@ class Disturbances:
         self._ripple = np.zeros(len(self._coefficients))
         wall_distance = WallDistance(wall) if wall is not None and section.wall_effect_coefficient > 0 else None
         self._segments = wall_distance.segments if wall_distance is not None else np.zeros((0, 5))
-        self._gusts = ((self.turbulence.state, self.turbulence.coefficients) if self.turbulence is not None
-                       else (np.zeros(0), np.zeros(0)))
-        # what the compiled parts read: ground effect on (1) or off, ripple sigma, wall suction coefficient, arm
-        self._constants = np.array([float(section.ground_effect), self.motors.noise, section.wall_effect_coefficient,
-                                    arm_length_m])
+        self._gusts = ((self.turbulence.state, self.turbulence.filters) if self.turbulence is not None
+                       else (np.zeros(0), NO_GUSTS))
+        self._constants = PeriodConstants(bool(section.ground_effect), float(self.motors.noise),
+                                          float(section.wall_effect_coefficient), float(arm_length_m))
 
     def advance(self) -> tuple[float, float, float]:
         """Start a control period: draw its noise, move the gusts on; the wind of the period in R_w."""
@@ -250,17 +300,17 @@ class Disturbances:
         written into the two outputs."""
         row = self._noise.next()
         self._ripple = row[-len(self._ripple):]
-        state, coefficients = self._gusts
-        _period_forces(row, self.turbulence is not None, state, coefficients, position_w, velocity_w, motor_forces_n,
+        state, filters = self._gusts
+        _period_forces(row, self.turbulence is not None, state, filters, position_w, velocity_w, motor_forces_n,
                        self._segments, self._constants, self._coefficients, drag_ns_per_m, max_thrust_n,
                        force_w_out, motor_gain_out)
 
 
 @numba.njit(cache=True)
 def _thrust_factors(coefficients, ripple, rotor_height_m, constants, scale, out):
-    ground = ground_effect_factor(rotor_height_m) if constants[0] > 0.0 else 1.0
+    ground = ground_effect_factor(rotor_height_m) if constants.ground_effect else 1.0
     for k in range(len(coefficients)):
-        out[k] = scale * (coefficients[k] * ground * (1.0 + ripple[k] * constants[1]))
+        out[k] = scale * (coefficients[k] * ground * (1.0 + ripple[k] * constants.ripple_sigma))
 
 
 @numba.njit(cache=True)
@@ -270,17 +320,18 @@ def _wall_force(segments, x_m, y_m, thrust_n, constants):
     d, nx, ny = _wall_distance(segments, x_m, y_m)
     if d <= 0.0:
         return 0.0, 0.0
-    c, half, arm = constants[2], thrust_n / 2.0, constants[3]
+    c, half, arm = constants.wall_suction_coefficient, thrust_n / 2.0, constants.arm_length_m
     f = wall_suction_n(d - arm, half, c) + wall_suction_n(d + arm, half, c)
     return f * nx, f * ny
 
 
 # typed: compiled (or loaded from the cache) at import, not at its first call in flight (README, "Speed")
-@numba.njit("(float64[:], boolean, float64[:], float64[:], float64[:], float64[:], float64[:], float64[:, "
-            ":], float64[:], float64[:], float64, float64, float64[:], float64[:])", cache=True)
-def _period_forces(row, gusty, state, coefficients, position_w, velocity_w, motor_forces_n, segments, constants,
+@numba.njit((numba.float64[:], numba.boolean, numba.float64[:], numba.typeof(NO_GUSTS), numba.float64[:],
+             numba.float64[:], numba.float64[:], numba.float64[:, :], numba.typeof(PeriodConstants(False, 0.0, 0.0, 0.0)),
+             numba.float64[:], numba.float64, numba.float64, numba.float64[:], numba.float64[:]), cache=True)
+def _period_forces(row, gusty, state, filters, position_w, velocity_w, motor_forces_n, segments, constants,
                    motor_coefficients, drag, max_thrust_n, force_w_out, motor_gain_out):
-    wx, wy, wz = _dryden_step(state, coefficients, row) if gusty else (0.0, 0.0, 0.0)
+    wx, wy, wz = _dryden_step(state, filters, row) if gusty else (0.0, 0.0, 0.0)
     thrust_n = 0.0
     for f in motor_forces_n:
         thrust_n += f
