@@ -9,7 +9,12 @@ from pathlib import Path
 
 import pytest
 
+from tools.lab import golden
+
 FIXTURES = Path(__file__).parent / "fixtures"
+# the golden runs are flown once, on one worker: the tests that read them go to that worker, the others anywhere
+on_golden_worker = pytest.mark.xdist_group("golden")
+GOLDEN_WITH_PLOTS = "paper-ideal"  # the golden run flown with its report's figures and replay (the report tests')
 
 
 def pytest_configure(config):
@@ -58,6 +63,15 @@ def processes(tmp_path):
     procs = Processes(tmp_path)
     yield procs
     procs.stop()
+
+
+@pytest.fixture(scope="session")
+def golden_runs(tmp_path_factory) -> tuple[Path, dict[str, str]]:
+    """The golden runs (tools/lab/golden.py), flown once: (their folder, a run folder each by name; {name: sha256
+    of its dots.csv}).  Besides deciding what is stale, they are the suite's short missions: the report, replay
+    and estimate tests read them instead of flying their own."""
+    root = tmp_path_factory.mktemp("golden")
+    return root, golden.fly(root, plots=frozenset({GOLDEN_WITH_PLOTS}))
 
 
 def run_dotpaint(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:

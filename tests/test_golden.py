@@ -2,12 +2,14 @@
 
 A failure here is not a bug by itself: it says the code's behaviour moved.  Then the results it names are
 stale: fly them again and commit ``python -m tools.lab.golden --update`` with them (tools/lab/golden.py)."""
+from conftest import on_golden_worker
 from tools.lab import golden
 
 
-def test_the_golden_runs_paint_the_committed_dots(tmp_path):
+@on_golden_worker
+def test_the_golden_runs_paint_the_committed_dots(golden_runs):
     then = {name: run["dots_sha256"] for name, run in golden.committed()["runs"].items()}
-    now = golden.fly(tmp_path)
+    _, now = golden_runs
     assert golden.moved(now, then) == [], (
         "behaviour moved: stale until flown again: " + "; ".join(golden.FLOWN_RESULTS))
     assert golden.behaviour(now) == golden.committed()["behaviour"]

@@ -61,24 +61,27 @@ class GoldenRunFailed(RuntimeError):
     pass
 
 
-def _fly_one(run: GoldenRun, root: Path) -> tuple[str, str]:
-    """(name, sha256 of its dots.csv); a run that does not complete is an error, not a fingerprint."""
+def _fly_one(run: GoldenRun, root: Path, plots: bool) -> tuple[str, str]:
+    """(name, sha256 of its dots.csv); a run that does not complete is an error, not a fingerprint.  Plots
+    (the report's figures and replay) are made after the flight: they cannot move the dots."""
     drawing = root / f"{run.name}.csv"
     drawing.write_text("x_m,z_m\n" + "".join(f"{x},{z}\n" for x, z in run.drawing))
     out = root / run.name
     with allocate_instance(FIRST_INSTANCE, 200) as instance:
         proc = subprocess.run([sys.executable, "-m", "tools.cli", "run", *run.run_args, "--drawing", str(drawing),
-                               "--instance", str(instance), "--out", str(out), "--quiet", "--no-plots"],
+                               "--instance", str(instance), "--out", str(out), "--quiet",
+                               *([] if plots else ["--no-plots"])],
                               capture_output=True, text=True, timeout=600, cwd=REPO)
     if proc.returncode != 0:
         raise GoldenRunFailed(f"golden run {run.name} exited {proc.returncode}: {proc.stderr.strip()[-400:]}")
     return run.name, hashlib.sha256((out / "dots.csv").read_bytes()).hexdigest()
 
 
-def fly(root: Path, jobs: int = 2) -> dict[str, str]:
-    """Every golden run into ``root``, ``jobs`` at once: {name: sha256 of dots.csv}."""
+def fly(root: Path, jobs: int = 2, plots: frozenset[str] = frozenset()) -> dict[str, str]:
+    """Every golden run into ``root`` (a folder each, by name), ``jobs`` at once, those named in ``plots`` with
+    their report's figures: {name: sha256 of dots.csv}."""
     with concurrent.futures.ThreadPoolExecutor(jobs) as pool:
-        return dict(sorted(pool.map(lambda run: _fly_one(run, root), GOLDEN_RUNS)))
+        return dict(sorted(pool.map(lambda run: _fly_one(run, root, run.name in plots), GOLDEN_RUNS)))
 
 
 def behaviour(fingerprints: dict[str, str]) -> str:
