@@ -35,7 +35,7 @@ import os
 import signal
 import socket
 import subprocess
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 import sys
 import threading
 import time
@@ -52,7 +52,7 @@ from dotpaint.mavlink_udp import PortInUse, read_key_file
 from dotpaint.ports import check_free, instance_ports
 from dotpaint.px4 import LinkPorts, Px4NotFound, find_px4_dir
 from dotpaint.scenario import BUILTIN, ScenarioError, load_scenario, scenario_toml
-from dotpaint.wall import PROJECTIONS
+from dotpaint.wall import PROJECTIONS, WallGeometry
 from tools import replay, results, run_report
 from tools.faults import FailureSender, Flood, LossyRelay, PhaseFault, VehicleFault, gap_alarms_m
 from tools.provenance import run_provenance
@@ -310,14 +310,12 @@ def main(argv: list[str] | None = None) -> int:
     ports = LinkPorts.for_instance(args.instance)
     mission_zport, sim_zport = bus.zenoh_ports(args.instance)
     vehicle = f"v{args.instance}"
-    scenario_file = out / "scenario.toml"  # the one resolved scenario every process reads
-    scenario_file.write_text(scenario_toml(world))
-    journal = out / "journal.jsonl"
+    (out / "scenario.toml").write_text(scenario_toml(world))  # the one resolved scenario every process reads
     for name in RUN_RECORDS:  # only with --fresh is there one: a new run (its restarts resume the new journal)
         (out / name).unlink(missing_ok=True)
     signing: list[str] = []
     sim_signing: list[str] = []
-    px4 = args.autopilot == "px4"
+    px4 = args.autopilot == Autopilot.PX4
     if not args.no_signing and not px4:  # PX4's signing needs its key set over MAVLink first: not done yet
         write_key(out / "signing.key")
         signing = ["--signing-key", str(out / "signing.key")]
@@ -333,30 +331,7 @@ def main(argv: list[str] | None = None) -> int:
         failure_sender = FailureSender(ports.gcs_local, read_key_file(out / "signing.key") if signing else None)
         for fault in faults:
             fault.sender = failure_sender
-    lockstep = [] if px4 else ["--lockstep"]  # real PX4 keeps its own lockstep with the world
-    mission_cmd = ["mission", *lockstep, "--estimator", args.estimator, "--localization", args.localization,
-                   "--wall-model", world.wall.model, "--projection", args.projection,
-                   "--url", f"udpin:127.0.0.1:{mission_port}", "--instance", str(args.instance),
-                   "--journal", str(journal), "--wait-listener", "10", *signing,
-                   *(["--return-battery", str(args.return_battery)] if args.return_battery is not None else []),
-                   *(["--camera-url", f"udpin:127.0.0.1:{ports.camera}"] if px4 and args.localization == Localization.VO else [])]
-    autopilot = (["--autopilot", "px4", "--px4-dir", args.px4_dir, "--speed", str(args.speed)] if px4
-                 else ["--lockstep", "--tlog", str(out / "flight.tlog")])
-    lockstep_timeout = args.lockstep_timeout or (0.5 if any(f.kind == "stop-mission" for f in faults) else None)
-    procs = {
-        "sim": spawn(["sim_bridge", *autopilot, "--scenario", str(scenario_file), "--seed", str(args.seed),
-                      "--instance", str(args.instance), "--state-dir", str(out / "vehicle"),
-                      "--flight-log", str(out / "flight.csv"),
-                      "--localization", args.localization, *sim_signing,
-                      *[a for gap_m in gap_alarms_m(faults) for a in ("--pad-gap-alarm", str(gap_m))],
-                      *(["--lockstep-timeout", str(lockstep_timeout)] if lockstep_timeout and not px4 else [])],
-                     out / "sim.log"),
-        "mission": spawn(mission_cmd, out / "mission.log"),
-        # its imports overlap the vehicle's start-up; it connects once this process listens (let_go below)
-        "gcs": spawn(["tools.gcs", "--instance", str(args.instance), "--drawing", args.drawing, "--wait-for-go",
-                      *signing], out / "gcs.log", stdin=subprocess.PIPE),
-    }
-    restarts = 0
+    procs, mission_cmd = start_processes(args, out, faults, world.wall.model, mission_port, signing, sim_signing)
     progress = Progress(args.quiet, faults, procs)
     session = zenoh.open(bus.loopback_config(connect_ports=[mission_zport, sim_zport]))
     flood = None
@@ -374,35 +349,7 @@ def main(argv: list[str] | None = None) -> int:
             flood = Flood([ports.gcs_local, ports.api_local, mission_port, ports.gcs_remote], args.hostile,
                           duration_s=args.hostile / HOSTILE_RATE_HZ, seed=args.seed)
             flood.start()
-        wall_start = time.monotonic()
-        started_wall = None  # when the ground station had started the mission: the RTF's clock
-        while not progress.done.wait(0.25):
-            if stop.signum is not None:
-                outcome = stop.outcome()
-                break
-            if started_wall is None and procs["gcs"].poll() == 0:
-                started_wall = time.monotonic()
-            if procs["sim"].poll() is not None:
-                outcome = (EXIT_SIM_DIED, f"the simulator died (exit {procs['sim'].returncode})"
-                           + mission_noticed(procs["mission"]))
-                break
-            if procs["gcs"].poll() not in (None, 0):
-                outcome = (EXIT_GCS, f"the ground station failed (exit {procs['gcs'].returncode}), see {out / 'gcs.log'}")
-                break
-            if procs["mission"].poll() is not None:
-                if restarts >= args.max_restarts:
-                    outcome = (EXIT_MISSION_DIED, f"the mission computer died {restarts + 1} times "
-                                                  f"(last exit {procs['mission'].returncode})")
-                    break
-                restarts += 1  # the journal makes this safe: no dot lost or painted twice
-                print(f"\ndotpaint run: mission computer exited ({procs['mission'].returncode}), restart {restarts}",
-                      file=sys.stderr)
-                procs["mission"] = spawn(mission_cmd, out / f"mission.restart{restarts}.log")
-                continue
-            if time.monotonic() - wall_start > args.timeout:
-                outcome = (EXIT_TIMEOUT, f"timeout after {args.timeout:.0f} s wall clock")
-                break
-        wall_time_s = time.monotonic() - (started_wall or wall_start)
+        outcome, restarts, wall_time_s = supervise(procs, progress, stop, mission_cmd, out, args)
         if flood is not None and outcome is None:
             flood.join(flood.duration_s + STOP_GRACE_S)  # every frame sent, to the landed vehicle too, before the tally
         snapshot, paint = [], []
@@ -422,43 +369,67 @@ def main(argv: list[str] | None = None) -> int:
         if px4:  # PX4's own logs, one a sortie, beside the run's recordings
             for k, ulog in enumerate(sorted((out / "vehicle" / "px4" / "rootfs" / "log").rglob("*.ulg")), 1):
                 os.replace(ulog, out / f"px4-{k}.ulg")
+    relay_counts = None if relay is None else {"passed": relay.passed, "dropped": relay.dropped,
+                                               "duplicated": relay.duplicated}
+    return score(args, out, wall, provenance, FlightEnd(
+        outcome, snapshot[0] if snapshot else None, paint[0] if paint else None, wall_time_s, restarts,
+        bool(signing), relay_counts, 0 if flood is None else flood.sent))
+
+
+@dataclass(frozen=True)
+class FlightEnd:
+    """What a flight leaves for scoring: how it ended if not by itself ((exit code, message) or None), the mission
+    computer's last state and the world's paint marks (None: not collected), and what the report counts."""
+
+    outcome: tuple[int, str] | None
+    state: bus.MissionSnapshot | None
+    marks: list[dict] | None
+    wall_time_s: float
+    restarts: int
+    signed: bool
+    relay: dict | None  # the lossy relay's counts, with --api-loss or --api-dup
+    hostile_sent: int
+
+
+def score(args: argparse.Namespace, out: Path, wall: WallGeometry, provenance: dict, flown: FlightEnd) -> int:
+    """Match the marks to the dots and write the results (dots.csv, report.json, the wall model, the localiser's
+    errors, the figures and replay): the run's exit code.  Nothing half-written is left if the disk refuses."""
+    outcome = flown.outcome
     if outcome is not None:
         print(f"\ndotpaint run: {outcome[1]}; logs in {out}", file=sys.stderr)
-        if not snapshot or not paint or not snapshot[0].dots:
+        if flown.state is None or flown.marks is None or not flown.state.dots:
             return outcome[0]  # nothing to score
-    if not snapshot or not paint:
+    if flown.state is None or flown.marks is None:
         print("dotpaint run: could not collect mission state or paint marks", file=sys.stderr)
         return EXIT_RESULTS
-    state = snapshot[0]
+    state = flown.state
     try:  # a full disk or a read-only folder: say so, with its own exit code
-        marks = [bus.from_dict(bus.PaintMark, m) for m in paint[0]]
-        score = results.match_marks(state.dots, marks,
+        marks = [bus.from_dict(bus.PaintMark, m) for m in flown.marks]
+        matched = results.match_marks(state.dots, marks,
                                     lambda design_w: wall.desired_point(design_w[0], design_w[2], args.projection))
         sim_time_s = state.status.time_s
-        results.write_dots_csv(out / "dots.csv", score)
-        report = results.write_report(out / "report.json", score, state.estimate, {
+        results.write_dots_csv(out / "dots.csv", matched)
+        report = results.write_report(out / "report.json", matched, state.estimate, {
             "provenance": provenance,
-            "sim_time_s": sim_time_s, "wall_time_s": wall_time_s,
-            "real_time_factor": sim_time_s / wall_time_s if wall_time_s > 0 else math.nan,
+            "sim_time_s": sim_time_s, "wall_time_s": flown.wall_time_s,
+            "real_time_factor": sim_time_s / flown.wall_time_s if flown.wall_time_s > 0 else math.nan,
             "scenario": args.scenario, "gamma_deg": args.gamma, "seed": args.seed, "estimator": args.estimator,
             "localization": args.localization, "phase": state.status.phase, "message": state.status.message,
-            "sorties": state.status.sortie, "mission_restarts": restarts, "signed": bool(signing),
-            "autopilot": args.autopilot, "speed": args.speed if px4 else None,
+            "sorties": state.status.sortie, "mission_restarts": flown.restarts, "signed": flown.signed,
+            "autopilot": args.autopilot, "speed": args.speed if args.autopilot == Autopilot.PX4 else None,
             "faults": {"api_loss": args.api_loss, "api_dup": args.api_dup, "fault": args.fault, "hostile": args.hostile,
-                       "relay": None if relay is None else {"passed": relay.passed, "dropped": relay.dropped,
-                                                            "duplicated": relay.duplicated},
-                       "hostile_sent": 0 if flood is None else flood.sent},
-            "localizer_in_wall_plane_rmse_cm": results.localizer_in_wall_plane_rmse_cm(score, wall, math.radians(args.gamma)),
+                       "relay": flown.relay, "hostile_sent": flown.hostile_sent},
+            "localizer_in_wall_plane_rmse_cm": results.localizer_in_wall_plane_rmse_cm(matched, wall, math.radians(args.gamma)),
             "projection": args.projection, "wall_angles_deg": [seg.angle_deg for seg in wall.segments],
             "wall_model": None if state.wall_model is None else results.score_wall_model(
-                state.wall_model, wall, (min(d.ref_w[0] for d in score.dots), max(d.ref_w[0] for d in score.dots))),
+                state.wall_model, wall, (min(d.ref_w[0] for d in matched.dots), max(d.ref_w[0] for d in matched.dots))),
         })
         if state.wall_model is not None:
             (out / "wall_model.json").write_text(json.dumps({
                 "estimated": asdict(state.wall_model),
                 "true_vertices_w": wall.vertices_xy().round(5).tolist(),
                 "score": report["wall_model"]}, indent=2) + "\n")
-        results.write_localizer_csv(out / "localizer.csv", score, wall, math.radians(args.gamma))
+        results.write_localizer_csv(out / "localizer.csv", matched, wall, math.radians(args.gamma))
         if not args.no_plots:
             with open(out / "render.log", "w") as render_log:
                 render = start_render_3d(args, out, render_log)  # beside the plots: its own process
@@ -478,13 +449,85 @@ def main(argv: list[str] | None = None) -> int:
                                                   "sim_time_s", "wall_time_s", "real_time_factor")}))
     if outcome is not None:
         return outcome[0]
-    if not (score.exactly_once and state.status.phase == bus.MissionPhase.COMPLETE):
+    if not (matched.exactly_once and state.status.phase == bus.MissionPhase.COMPLETE):
         print(f"dotpaint run: mission {state.status.phase}: {state.status.message or 'see report.json'}; "
               f"{report['dots_painted']}/{report['dots_planned']} dots, {report['stray_marks']} stray marks",
               file=sys.stderr)
         return {bus.MissionPhase.VEHICLE_LOST: EXIT_VEHICLE_LOST,
                 bus.MissionPhase.STORAGE_FAILED: EXIT_STORAGE}.get(state.status.phase, EXIT_MISSION)
     return 0
+
+
+def start_processes(args: argparse.Namespace, out: Path, faults: list, wall_model: str, mission_port: int,
+                    signing: list[str], sim_signing: list[str]) -> tuple[dict[str, subprocess.Popen], list[str]]:
+    """The simulator (reading the run's one resolved scenario, ``scenario.toml``), the mission computer and the
+    ground station, each logging into ``out``: (the processes by role, the mission computer's command, for its
+    restarts)."""
+    px4 = args.autopilot == Autopilot.PX4
+    ports = LinkPorts.for_instance(args.instance)
+    journal = out / "journal.jsonl"
+    lockstep = [] if px4 else ["--lockstep"]  # real PX4 keeps its own lockstep with the world
+    mission_cmd = ["mission", *lockstep, "--estimator", args.estimator, "--localization", args.localization,
+                   "--wall-model", wall_model, "--projection", args.projection,
+                   "--url", f"udpin:127.0.0.1:{mission_port}", "--instance", str(args.instance),
+                   "--journal", str(journal), "--wait-listener", "10", *signing,
+                   *(["--return-battery", str(args.return_battery)] if args.return_battery is not None else []),
+                   *(["--camera-url", f"udpin:127.0.0.1:{ports.camera}"] if px4 and args.localization == Localization.VO else [])]
+    autopilot = (["--autopilot", "px4", "--px4-dir", args.px4_dir, "--speed", str(args.speed)] if px4
+                 else ["--lockstep", "--tlog", str(out / "flight.tlog")])
+    lockstep_timeout = args.lockstep_timeout or (0.5 if any(f.kind == "stop-mission" for f in faults) else None)
+    procs = {
+        "sim": spawn(["sim_bridge", *autopilot, "--scenario", str(out / "scenario.toml"), "--seed", str(args.seed),
+                      "--instance", str(args.instance), "--state-dir", str(out / "vehicle"),
+                      "--flight-log", str(out / "flight.csv"),
+                      "--localization", args.localization, *sim_signing,
+                      *[a for gap_m in gap_alarms_m(faults) for a in ("--pad-gap-alarm", str(gap_m))],
+                      *(["--lockstep-timeout", str(lockstep_timeout)] if lockstep_timeout and not px4 else [])],
+                     out / "sim.log"),
+        "mission": spawn(mission_cmd, out / "mission.log"),
+        # its imports overlap the vehicle's start-up; it connects once this process listens (let_go below)
+        "gcs": spawn(["tools.gcs", "--instance", str(args.instance), "--drawing", args.drawing, "--wait-for-go",
+                      *signing], out / "gcs.log", stdin=subprocess.PIPE),
+    }
+    return procs, mission_cmd
+
+
+def supervise(procs: dict[str, subprocess.Popen], progress: Progress, stop: StopRequest, mission_cmd: list[str],
+              out: Path, args: argparse.Namespace) -> tuple[tuple[int, str] | None, int, float]:
+    """Watch the processes until the mission ends by itself, a stop is asked for, a process fails or the run times
+    out; a mission computer that dies is started again from its journal, up to ``--max-restarts``.  (How it ended
+    if not by itself: (exit code, message) or None; the restarts; the wall time since the mission started.)"""
+    restarts = 0
+    wall_start = time.monotonic()
+    started_wall = None  # when the ground station had started the mission: the RTF's clock
+    outcome = None
+    while not progress.done.wait(0.25):
+        if stop.signum is not None:
+            outcome = stop.outcome()
+            break
+        if started_wall is None and procs["gcs"].poll() == 0:
+            started_wall = time.monotonic()
+        if procs["sim"].poll() is not None:
+            outcome = (EXIT_SIM_DIED, f"the simulator died (exit {procs['sim'].returncode})"
+                       + mission_noticed(procs["mission"]))
+            break
+        if procs["gcs"].poll() not in (None, 0):
+            outcome = (EXIT_GCS, f"the ground station failed (exit {procs['gcs'].returncode}), see {out / 'gcs.log'}")
+            break
+        if procs["mission"].poll() is not None:
+            if restarts >= args.max_restarts:
+                outcome = (EXIT_MISSION_DIED, f"the mission computer died {restarts + 1} times "
+                                              f"(last exit {procs['mission'].returncode})")
+                break
+            restarts += 1  # the journal makes this safe: no dot lost or painted twice
+            print(f"\ndotpaint run: mission computer exited ({procs['mission'].returncode}), restart {restarts}",
+                  file=sys.stderr)
+            procs["mission"] = spawn(mission_cmd, out / f"mission.restart{restarts}.log")
+            continue
+        if time.monotonic() - wall_start > args.timeout:
+            outcome = (EXIT_TIMEOUT, f"timeout after {args.timeout:.0f} s wall clock")
+            break
+    return outcome, restarts, time.monotonic() - (started_wall or wall_start)
 
 
 def start_render_3d(args: argparse.Namespace, out: Path, log) -> subprocess.Popen:

@@ -230,16 +230,23 @@ def localizer_figure(run: RunRecord):
 
 
 FIGURES = [  # (file written beside the report or None, caption, function)
-    ("drawing.png", "Desired and obtained dots (paper Figs. 5, 15)", drawing_figure),
+    ("drawing.png", "Desired and obtained dots (paper Figs. 5, 15). A shift of the whole drawing is what the estimate "
+     "left of the placement error (the paper's printed flat-wall equations keep one along the wall at γ ≠ 0); a "
+     "scatter of single dots is the air and the localisation at each touch", drawing_figure),
     ("estimates.png", "δ and γ estimates over time against the placement (paper Figs. 8, 9). The paper's δy "
      f"settles {airframe.PAD_REACH_M:.2f} m nearer the wall than the placement: its contacts are the drone's centre, the pad's "
      "reach short of the wall, so that gap is the reach, not an error; δx cannot be observed from contacts on a flat "
      "wall, so its gap there means nothing", estimates_figure),
-    (None, "Yaw over time, contacts marked (paper Fig. 10)", yaw_figure),
-    ("errors.png", "Per-dot error over time (paper Fig. 11)", errors_figure),
-    (None, "Wall model against the true wall, from above (paper Fig. 16)", wall_model_figure),
-    (None, "Battery and sorties", battery_figure),
-    (None, "Localiser: the autopilot's position minus the truth, in the sortie's frame R_ρ", localizer_figure),
+    (None, "Yaw over time, contacts marked (paper Fig. 10). The drone faces the wall it expects: a gap to the true "
+     "wall's angle is the estimate's γ error, and each contact is where it can close", yaw_figure),
+    ("errors.png", "Per-dot error over time (paper Fig. 11). Errors that fall as the dots go on are the estimate "
+     "converging; a step at a new sortie is the odometry's new frame (vo)", errors_figure),
+    (None, "Wall model against the true wall, from above (paper Fig. 16). A corner away from the truth is a segment "
+     "boundary no contact has bracketed yet; parts of the wall no dot reaches are never modelled", wall_model_figure),
+    (None, "Battery and sorties. Each fall to the reserve is a return for a fresh pack; a sortie ends before a dot "
+     "would take the pack below it", battery_figure),
+    (None, "Localiser: the autopilot's position minus the truth, in the sortie's frame R_ρ. Zero with ground truth; "
+     "with the tracker (vo) its drift, which contacts correct across the wall but not along it", localizer_figure),
 ]
 
 
