@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 
 from tools.lab import campaign, scorecard
-from tools.lab.campaign import PAPER_TABLE_1, PAPER_TABLE_2, WALL3_ANGLES
+from dotpaint import paper as published
 from tools.lab.scorecard import flat_bias_cm, render, unestimated_offset_cm
 
 
@@ -16,14 +16,14 @@ def _result(row: str, case: str, rmse_cm: float, seed: int = 1) -> dict:
 
 def test_every_cell_is_scored_and_every_miss_has_a_reason():
     results = {1: [], 2: []}
-    for gamma, paper in PAPER_TABLE_1.items():
+    for gamma, paper in published.TABLE_1.items():
         for case, value in zip(("paper+vo", "paper+gt", "none+gt"), paper):
             ours = value if gamma == 0 else 2.0 * value  # every gamma != 0 cell a miss
             results[1] += [_result(f"{gamma:+d}", case, ours, s) for s in (1, 2)]
         results[1] += [_result(f"{gamma:+d}", "best+gt", 1.0), _result(f"{gamma:+d}", "best+vo", 2.0)]
-    for scenario, paper in PAPER_TABLE_2.items():
+    for scenario, paper in published.TABLE_2.items():
         for case, value in zip(("paper+vo", "paper+gt", "none+gt"), paper):
-            results[2].append(_result(WALL3_ANGLES[scenario], case, value * 1.2))
+            results[2].append(_result(published.TABLE_2_ANGLES[scenario], case, value * 1.2))
     md = render(results, "B")
     assert "**15 of 27 cells within ×1.5**" in md  # 3 at gamma = 0 and the 12 of Table 2
     misses = [line for line in md.splitlines() if "| ✗ |" in line]

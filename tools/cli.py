@@ -14,6 +14,7 @@ SUBCOMMANDS = {
     "gcs": ("module", "tools.gcs", "ground station: upload a drawing, start, follow"),
     "monitor": ("module", "tools.monitor", "live dot state from zenoh"),
     "run": ("module", "tools.run", "a whole mission end to end, with results"),
+    "demo": ("module", "tools.demo", "the paper's estimator and best on the same wall and seed, side by side"),
     "report": ("module", "tools.run_report", "a run folder's report.html (again)"),
     "replay": ("module", "tools.replay", "a run folder as an MCAP file for Foxglove (3D, plots, timeline)"),
 }

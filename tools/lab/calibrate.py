@@ -23,9 +23,9 @@ from dotpaint.bus import MissionPhase
 from dotpaint.scenario import load_scenario
 from tools.lab import golden
 from tools.lab import campaign
-from tools.lab.campaign import PAPER_TABLE_1
+from dotpaint import paper as published
 
-TARGET_CM = PAPER_TABLE_1[0][2]  # flat, gamma = 0, no estimation + GT
+TARGET_CM = published.TABLE_1[0][2]  # flat, gamma = 0, no estimation + GT
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:

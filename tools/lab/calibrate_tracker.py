@@ -27,7 +27,7 @@ from dotpaint.bus import MissionPhase
 from dotpaint.scenario import builtin_path, load_scenario
 from tools.lab import campaign, golden
 from tools.lab.calibrate import fit, write_result
-from tools.lab.campaign import PAPER_TABLE_1, PAPER_TABLE_2, WALL3_ANGLES
+from dotpaint import paper as published
 from tools.lab.scorecard import WITHIN, within
 
 
@@ -49,9 +49,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def cells() -> dict[str, tuple[str, str, float]]:
     """Each PTAM cell: name -> (its label, the scenario text that makes it, the paper's cm)."""
     out = {f"g{g:+d}": (f"table 1, γ {g:+d}°", f"[placement]\ngamma_deg = {float(g)!r}\n", paper[0])
-           for g, paper in PAPER_TABLE_1.items()}
-    for name, paper in PAPER_TABLE_2.items():
-        out[name] = (f"table 2, {WALL3_ANGLES[name]}", builtin_path(name).read_text() + "\n", paper[0])
+           for g, paper in published.TABLE_1.items()}
+    for name, paper in published.TABLE_2.items():
+        out[name] = (f"table 2, {published.TABLE_2_ANGLES[name]}", builtin_path(name).read_text() + "\n", paper[0])
     return out
 
 

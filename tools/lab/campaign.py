@@ -37,18 +37,12 @@ from dotpaint.bus import MissionPhase
 from tools import run as dotpaint_run
 from tools.lab import golden
 from tools.lab.campaign_report import write_campaign_report
+from dotpaint import paper as published
 from tools.lab.engine import EngineOptions, RunOutcome, RunSpec, run_all
 from tools.provenance import run_provenance, same_inputs
 
 BEHAVIOUR_STAMP = "behaviour.json"  # in each run folder a campaign made: the behaviour of the code that made it
 
-# The paper's tables (cm): row -> (estimation+PTAM, estimation+GT, none+GT)
-PAPER_TABLE_1 = {0: (8.09, 5.67, 4.81), 10: (15.71, 4.67, 15.79), -10: (15.51, 7.71, 14.49),
-                 15: (22.68, 7.71, 18.89), -15: (23.37, 11.49, 17.34)}
-PAPER_TABLE_2 = {"wall3-m10-0-p10": (3.74, 4.96, 4.68), "wall3-m15-0-p15": (6.75, 5.91, 4.59),
-                 "wall3-p10-0-p10": (7.70, 5.85, 5.03), "wall3-m10-0-m10": (5.01, 5.72, 4.63)}
-WALL3_ANGLES = {"wall3-m10-0-p10": "−10, 0, +10", "wall3-m15-0-p15": "−15, 0, +15",
-                "wall3-p10-0-p10": "+10, 0, +10", "wall3-m10-0-m10": "−10, 0, −10"}
 CASES = ["paper+vo", "paper+gt", "none+gt", "best+vo", "best+gt"]
 
 
@@ -67,9 +61,9 @@ def table_rows(table: int, gammas: list[float], projection: str | None, scenario
     if scenarios:  # any scenario files, e.g. tools.lab.random_walls
         return [Row(Path(s).stem, Path(s).stem, ("--scenario", s, *extra), None) for s in scenarios]
     if table == 1:
-        return [Row(f"{g:+g}", f"g{g:+g}", ("--gamma", str(g)), PAPER_TABLE_1.get(int(g))) for g in gammas]
+        return [Row(f"{g:+g}", f"g{g:+g}", ("--gamma", str(g)), published.TABLE_1.get(int(g))) for g in gammas]
     suffix = f"_{projection}" if projection else ""
-    return [Row(WALL3_ANGLES[s], s + suffix, ("--scenario", s, *extra), PAPER_TABLE_2[s]) for s in PAPER_TABLE_2]
+    return [Row(published.TABLE_2_ANGLES[s], s + suffix, ("--scenario", s, *extra), published.TABLE_2[s]) for s in published.TABLE_2]
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:

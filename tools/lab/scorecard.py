@@ -22,7 +22,8 @@ from pathlib import Path
 from dotpaint.airframe import PAD_REACH_M
 from dotpaint.bus import MissionPhase
 from tools.lab import campaign, golden
-from tools.lab.campaign import BEHAVIOUR_STAMP, PAPER_TABLE_1, PAPER_TABLE_2, WALL3_ANGLES
+from dotpaint import paper as published
+from tools.lab.campaign import BEHAVIOUR_STAMP
 
 PAPER_CASES = ("paper+vo", "paper+gt", "none+gt")  # the paper's three columns, in its order
 WITHIN = 1.5
@@ -93,7 +94,7 @@ def reason(table: int, row_key, case: str, paper: float, calibration_cm: float,
                 f"vehicle's own {calibration_cm:.1f} cm: {math.hypot(geometry, calibration_cm):.1f} cm. The paper's "
                 f"{paper} is below that geometry")
     if case == "paper+vo":
-        own_gt = PAPER_TABLE_1[row_key][1] if table == 1 else PAPER_TABLE_2[row_key][1]
+        own_gt = published.TABLE_1[row_key][1] if table == 1 else published.TABLE_2[row_key][1]
         if paper < own_gt:
             return (f"the paper's PTAM cell ({paper}) is below its own est.+GT cell ({own_gt}): a tracker that adds "
                     "error to ground truth cannot reach it")
@@ -121,8 +122,8 @@ def run_code(runs: list[dict], behaviour: str) -> str:
 
 
 def _paper_rows() -> list[tuple[int, object, str, tuple[float, float, float]]]:
-    rows = [(1, g, f"{g:+d}", values) for g, values in PAPER_TABLE_1.items()]
-    return rows + [(2, s, WALL3_ANGLES[s], values) for s, values in PAPER_TABLE_2.items()]
+    rows = [(1, g, f"{g:+d}", values) for g, values in published.TABLE_1.items()]
+    return rows + [(2, s, published.TABLE_2_ANGLES[s], values) for s, values in published.TABLE_2.items()]
 
 
 def _stats(values: list[float]) -> tuple[float | None, str]:
@@ -205,7 +206,7 @@ def keep(table: int, results: list[dict], sources: dict[tuple, Path], kept: Path
     """Write the scored runs' summaries and each run's :data:`KEPT_FILES` (where its folder is at hand) to ``kept``."""
     kept.mkdir(parents=True, exist_ok=True)
     (kept / "results.json").write_text(json.dumps(results, indent=2) + "\n")
-    rows = {row.label: row for row in campaign.table_rows(table, list(PAPER_TABLE_1), None, [])}
+    rows = {row.label: row for row in campaign.table_rows(table, list(published.TABLE_1), None, [])}
     for r in results:
         name = campaign.run_name(rows[r["row"]], r["case"], r["seed"])
         source, target = sources[run_key(r)] / name, kept / name
