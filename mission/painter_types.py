@@ -82,3 +82,13 @@ class Setpoint:
     psi_rad: float
     position_rho_m: np.ndarray | None = None
     velocity_rho_mps: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Hold:
+    """Where OFFBOARD holds between approaches (R_rho) and with what yaw; ``backing_off``: a take-over's hold,
+    backed off from the wall, from which the painting goes on through RETREAT."""
+
+    position_rho_m: np.ndarray
+    psi_rad: float
+    backing_off: bool = False

@@ -10,10 +10,20 @@ import json
 import threading
 import time
 from dataclasses import asdict
+from typing import Protocol
 
 import zenoh
 
 from dotpaint import bus
+
+
+class Publishing(Protocol):
+    """What the painter publishes, and nothing of how: zenoh (:class:`StatePublisher`), or a test's record."""
+
+    def dot(self, state: bus.DotState) -> None: ...
+    def wall_estimate(self, estimate: bus.WallEstimate) -> None: ...
+    def wall(self, model: bus.WallModel) -> None: ...
+    def mission_status(self, status: bus.MissionStatus) -> None: ...
 
 
 class StatePublisher:

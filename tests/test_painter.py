@@ -18,7 +18,7 @@ from mission.approach import waiting_point
 from mission.estimator_choice import make_estimator
 from mission.estimators import RigidEstimate
 from mission.painter import PaintMission
-from mission.painter_types import painter_config
+from mission.painter_types import Hold, painter_config
 from mission.plan import PlannedDot
 from mission.publisher import StatePublisher
 from mission.vehicle_state import VehicleState
@@ -44,7 +44,7 @@ def _mission(session, localization: str = "gt", kind: str = "drawing", dots: int
         state.painted = True
     mission.lever = None  # the pad is where the centre of gravity says (a level drone)
     vehicle.battery_fraction = battery
-    mission._next_dot(0.0)
+    mission.next_dot(0.0)
     assert mission.phase == MissionPhase.GOTO
     return mission, vehicle
 
@@ -122,7 +122,7 @@ def test_before_two_contacts_a_touch_backs_off_to_the_waiting_line(session, pain
     assert mission.phase == MissionPhase.RETREAT
     contact = np.array(mission.states[painted_before].contact_rho)
     direction = mission.estimator.approach_direction_rho(mission.plan[painted_before].ref_w)
-    assert np.allclose(contact - mission._hold, getattr(mission.config, back_off) * direction)
+    assert np.allclose(contact - mission.hold.position_rho_m, getattr(mission.config, back_off) * direction)
 
 
 def test_the_break_off_acts_on_every_wall_model_in_gt_only():
@@ -151,7 +151,7 @@ def test_going_home_from_a_retreat_backs_off_to_the_waiting_distance_first(sessi
     mission.imu(1.22, 0.5 * STANDARD_GRAVITY_MPS2)  # the touch
     assert mission.phase == MissionPhase.RETREAT
     vehicle.battery_fraction = battery
-    hold = mission._hold.copy()
+    hold = mission.hold.position_rho_m.copy()
     vehicle.set_position(hold, np.zeros(3), 2.0)
     vehicle.time_s = 2.0
     mission.tick(2.0)
@@ -177,8 +177,8 @@ def test_going_home_from_the_waiting_distance_is_at_once(session):
     mission, vehicle = _mission(session, sent=sent)
     mission.phase, mission.current = MissionPhase.RETREAT, 0
     mission.states[0].painted = True
-    mission._hold = mission._waiting_point()
-    vehicle.set_position(mission._hold, np.zeros(3), 1.0)
+    mission.hold = Hold(mission._waiting_point(), 0.0)
+    vehicle.set_position(mission.hold.position_rho_m, np.zeros(3), 1.0)
     vehicle.time_s = 1.0
     mission.tick(1.0)
     assert mission.phase == MissionPhase.RETURN and mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH in _commands(sent)
@@ -191,7 +191,7 @@ def test_a_failsafe_landing_while_leaving_the_wall_flies_no_empty_sortie(session
     mission, vehicle = _approach(session, [0.0, 0.0, 0.0], dots=dots, painted_before=1)
     mission.imu(1.22, 0.5 * STANDARD_GRAVITY_MPS2)
     vehicle.battery_fraction = 0.1
-    vehicle.set_position(mission._hold, np.zeros(3), 2.0)
+    vehicle.set_position(mission.hold.position_rho_m, np.zeros(3), 2.0)
     vehicle.time_s = 2.0
     mission.tick(2.0)
     assert mission.phase == MissionPhase.DEPART
@@ -209,12 +209,12 @@ def test_a_dot_is_begun_only_if_the_pack_keeps_the_reserve_after_it(session, lef
     mission, vehicle = _approach(session, [0.0, 0.0, 0.0], dots=2, battery=0.60, painted_before=1)
     mission.imu(1.22, 0.5 * STANDARD_GRAVITY_MPS2)  # the touch
     vehicle.battery_fraction = left
-    vehicle.set_position(mission._hold, np.zeros(3), 2.0)
+    vehicle.set_position(mission.hold.position_rho_m, np.zeros(3), 2.0)
     vehicle.time_s = 2.0
     mission.tick(2.0)
     assert left > mission.config.return_battery_fraction and mission.phase == phase
     if phase == MissionPhase.DEPART:
-        assert mission._after_departure == MissionPhase.SORTIE_END and not mission.states[-1].painted
+        assert mission.sortie.after_departure == MissionPhase.SORTIE_END and not mission.states[-1].painted
 
 
 def test_a_stretch_is_not_flown_again_below_the_reserve(session):
@@ -226,7 +226,7 @@ def test_a_stretch_is_not_flown_again_below_the_reserve(session):
     vehicle.battery_fraction = 0.2
     standoff, back = mission.config.standoff_m, mission.config.retreat_distance_m
     _at(vehicle, mission, standoff - back - 0.02, np.zeros(3), 1.6)  # past the start of the last stretch
-    assert mission.phase == MissionPhase.DEPART and mission._after_departure == MissionPhase.SORTIE_END
+    assert mission.phase == MissionPhase.DEPART and mission.sortie.after_departure == MissionPhase.SORTIE_END
     assert not mission.states[0].painted
 
 
@@ -238,7 +238,7 @@ def test_an_autopilot_that_leaves_its_return_in_the_air_is_asked_again(session, 
     sent: list = []
     mission, vehicle = _mission(session, sent=sent)
     vehicle.landed_state, vehicle.mode = LANDED_IN_AIR, Px4Mode.LAND
-    mission._go_home(1.0, phase)  # the failsafe followed home: LAND is a return, nothing to send
+    mission.sortie.go_home(1.0, phase)  # the failsafe followed home: LAND is a return, nothing to send
     assert mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH not in _commands(sent)
     vehicle.mode = Px4Mode.OFFBOARD  # the failsafe cleared, PX4 back in the operator's mode
     vehicle.time_s = 1.5
