@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 import os
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -21,16 +22,45 @@ EDGE_MARGIN_M = 0.5  # room at each end of the wall for a registration dot (0.25
 MIN_DOT_HEIGHT_M = 0.3  # lower, the rotors reach the floor's ground effect and the landing detector
 MAX_DOT_HEIGHT_M = HEIGHT_M - 0.3  # the pad stays on the wall, not over its top edge
 
-# Option ranges: (low, high), inclusive.  Placement: what the paper tests and more (gamma within
+@dataclass(frozen=True)
+class Range:
+    """An option's accepted values: low..high, each end included unless said open."""
+
+    low: float
+    high: float
+    low_open: bool = False
+    high_open: bool = False
+
+    def __contains__(self, value: float) -> bool:
+        return (math.isfinite(value) and (self.low < value if self.low_open else self.low <= value)
+                and (value < self.high if self.high_open else value <= self.high))
+
+    def __str__(self) -> str:
+        excluded = [f"{end:g}" for end, is_open in ((self.low, self.low_open), (self.high, self.high_open)) if is_open]
+        return f"{self.low:g}..{self.high:g}" + (f", {' and '.join(excluded)} excluded" if excluded else "")
+
+
+# Every numeric option of every command, by its flag.  Placement: what the paper tests and more (gamma within
 # the +-30 deg a wall segment may have; the drone starts 0.5-3 m from O_w).
 RANGES = {
-    "--gamma": (-MAX_ANGLE_DEG, MAX_ANGLE_DEG),
-    "--delta-x": (-2.0, 2.0),
-    "--delta-y": (-3.0, -0.5),
-    "--battery-capacity": (20.0, 20000.0),
-    "--swap-time": (-1.0, 3600.0),
-    "--seed": (0, 2**32 - 1),
-    "--instance": (0, 3999),
+    "--gamma": Range(-MAX_ANGLE_DEG, MAX_ANGLE_DEG),
+    "--delta-x": Range(-2.0, 2.0),
+    "--delta-y": Range(-3.0, -0.5),
+    "--battery-capacity": Range(20.0, 20000.0),
+    "--battery-start": Range(0.0, 1.0),
+    "--swap-time": Range(-1.0, 3600.0),
+    "--seed": Range(0, 2**32 - 1),
+    "--instance": Range(0, 3999),
+    "--api-loss": Range(0.0, 1.0, high_open=True),
+    "--api-dup": Range(0.0, 1.0, high_open=True),
+    "--hostile": Range(0, 10**7),
+    "--max-restarts": Range(0, 1000),
+    "--timeout": Range(0.0, 10**6, low_open=True),
+    "--return-battery": Range(0.0, 1.0, high_open=True),  # the reserve: below a fresh pack
+    "--speed": Range(0.0, 100.0, low_open=True),
+    "--lockstep-timeout": Range(0.0, 3600.0, low_open=True),
+    "--standoff": Range(0.0, 3.0, low_open=True),
+    "--approach-speed": Range(0.0, 1.0, low_open=True),  # the autopilot's horizontal speed limit
 }
 
 
@@ -39,12 +69,17 @@ class InputError(ValueError):
 
 
 def check_option(name: str, value: float | int | None) -> None:
-    """``value`` within RANGES[name]; None means "the scenario's value" and is checked there."""
+    """``value`` within RANGES[name]; None means "the scenario's value" (or the default) and is checked there."""
     if value is None:
         return
-    low, high = RANGES[name]
-    if not (math.isfinite(value) and low <= value <= high):
-        raise InputError(f"{name} {value}: must be within {low:g}..{high:g}")
+    if value not in RANGES[name]:
+        raise InputError(f"{name} {value}: must be within {RANGES[name]}")
+
+
+def check_options(args: object, *names: str) -> None:
+    """:func:`check_option` for each flag, read from the parsed ``args`` (``--api-loss`` is ``args.api_loss``)."""
+    for name in names:
+        check_option(name, getattr(args, name[2:].replace("-", "_")))
 
 
 def check_drawing(path: str | Path, dots: list[Dot], wall: WallGeometry | None, projection: str) -> None:

@@ -30,6 +30,7 @@ from dotpaint.px4 import (AUTOPILOT_SYSID, MISSION_COMPUTER_COMPID, TYPE_MASK_PO
 from mission.actions import VehicleActions
 from mission.drawing_upload import DrawingReceiver
 from dotpaint.wall import PROJECTIONS
+from dotpaint.checks import check_options
 from dotpaint.choices import Estimator, Localization, WallModel
 from mission.estimator_choice import make_estimator
 from mission.estimators import RigidEstimate
@@ -70,7 +71,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="desired dot positions on a segmented wall: viewer (paper eq. 15) or fresco (unrolled)")
     p.add_argument("--pad-reach", type=float, default=airframe.PAD_REACH_M,
                    help="distance from the centre of gravity to the pad's touching surface along +y_b, m")
-    p.add_argument("--nominal-distance", type=float, default=1.1, help="d: operator told to stand d m from O_w")
+    p.add_argument("--nominal-distance", type=float, default=frames.NOMINAL_DISTANCE_M,
+                   help="d: operator told to stand d m from O_w")
     p.add_argument("--home-height", type=float, default=airframe.HOME_HEIGHT_M, help="height of the drone's CoG on the home pad, m")
     p.add_argument("--standoff", type=float, default=PainterConfig.standoff_m, help="Delta, m")
     p.add_argument("--approach-speed", type=float, default=PainterConfig.approach_speed_mps, help="m/s")
@@ -87,13 +89,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="before starting, wait up to S s (wall clock) for a subscriber of the mission status")
     p.add_argument("--exit-when-done", action="store_true", help="exit once the mission completed or failed")
     args = p.parse_args(argv)
-    if args.standoff <= 0 or args.approach_speed <= 0:
-        p.error("--standoff and --approach-speed must be > 0")
-    if not 0.0 <= args.return_battery < 1.0:
-        p.error("--return-battery must be within 0..1")
     try:
+        check_options(args, "--standoff", "--approach-speed", "--return-battery", "--instance")
         ports = LinkPorts.for_instance(args.instance)
-    except ValueError as exc:
+    except ValueError as exc:  # InputError is one
         p.error(str(exc))
     args.url = args.url or f"udpin:127.0.0.1:{ports.api_remote}"
     scheme, _, address = args.url.partition(":")

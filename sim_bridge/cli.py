@@ -10,6 +10,7 @@ from autopilot.node import default_links
 from autopilot.streams import GCS_STREAMS_HZ
 from dotpaint import bus
 from dotpaint.choices import Autopilot, Localization
+from dotpaint.checks import InputError, check_option, check_options
 from dotpaint.mavlink_udp import read_key_file
 from dotpaint.px4 import PX4_DIR_ENV, LinkPorts, Px4NotFound, find_px4_dir
 from dotpaint.scenario import BUILTIN, ScenarioError, load_scenario
@@ -64,16 +65,17 @@ def parse_args(argv: list[str] | None = None, description: str = "") -> argparse
                         "drone is disarmed on the home pad; < 0: never (overrides the scenario)")
     args = p.parse_args(argv)
     try:
+        check_options(args, "--gamma", "--delta-x", "--delta-y", "--battery-capacity", "--battery-start", "--swap-time",
+                      "--seed", "--instance", "--speed", "--lockstep-timeout")
         args.world = (load_scenario(args.scenario)
                       .overridden("placement", gamma_deg=args.gamma, delta_x_m=args.delta_x, delta_y_m=args.delta_y)
                       .overridden("battery", capacity_mah=args.battery_capacity, swap_time_s=args.swap_time,
                                   placement_scatter_m=args.placement_scatter)
                       .overridden("disturbances", enabled=False if args.ideal else None))
-    except ScenarioError as exc:
+        check_option("--battery-capacity", args.world.battery.capacity_mah)  # the scenario's, if no option set it
+    except (ScenarioError, InputError) as exc:
         p.error(str(exc))
-    if args.speed <= 0:
-        p.error("--speed must be > 0")
-    if args.autopilot == "px4":
+    if args.autopilot == Autopilot.PX4:
         if args.lockstep or args.viewer:
             p.error("--lockstep and --viewer are for the own autopilot (real PX4 keeps in step with the world itself)")
         try:
@@ -83,14 +85,10 @@ def parse_args(argv: list[str] | None = None, description: str = "") -> argparse
     if args.viewer and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         p.error("--viewer needs a display, and neither DISPLAY nor WAYLAND_DISPLAY is set (a headless machine?): "
                 "run without --viewer and look at a run's report.html or replay.mcap (dotpaint replay) instead")
-    if args.world.battery.capacity_mah <= 0 or not 0.0 <= args.battery_start <= 1.0:
-        p.error("--battery-capacity must be > 0 and --battery-start within 0..1")
     if args.zenoh_port is None:
         args.zenoh_port = bus.zenoh_ports(args.instance)[1]
     if args.vehicle is None:
         args.vehicle = f"v{args.instance}"
-    if args.lockstep_timeout is not None and args.lockstep_timeout <= 0:
-        p.error("--lockstep-timeout must be > 0")
     if args.state_dir is None:
         args.state_dir = Path.home() / ".local" / "state" / "dotpaint" / f"instance-{args.instance}"
     try:

@@ -31,7 +31,7 @@ from autopilot.params import ParamStore
 from autopilot.streams import LinkState
 from autopilot.vision_source import VisionPositionSource
 from dotpaint import bus
-from dotpaint.choices import Localization
+from dotpaint.choices import Autopilot, Localization
 from dotpaint.lifecycle import freeze_startup_heap
 from dotpaint.mavlink_udp import PortInUse
 from dotpaint.ports import Port, check_free
@@ -234,7 +234,7 @@ class SimRunner(WorldHost):
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv, __doc__)
     px4_host = None
-    if args.autopilot == "px4":
+    if args.autopilot == Autopilot.PX4:
         from sim_bridge import px4_host  # only here: the own autopilot's runs do not load it
         ports = px4_host.ports_bound(args)
     else:

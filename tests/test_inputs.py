@@ -172,3 +172,15 @@ def test_the_ground_station_waits_for_the_mission_computer_then_says_so(processe
                            str(FIXTURES / "three_dots.csv"), "--wait-mission", "1"],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "no mission computer (component 191)" in proc.stderr
+
+
+@pytest.mark.parametrize("command", [["sim", "--lockstep", "--battery-capacity", "5"],
+                                     ["mission", "--standoff", "0"], ["sim", "--lockstep", "--speed", "-1"]],
+                         ids=["sim capacity", "mission standoff", "sim speed"])
+def test_every_command_refuses_an_option_by_the_same_range(command):
+    """One table of ranges (dotpaint/checks.py) for every command: the simulator used to take any capacity > 0
+    while ``dotpaint run`` took 20..20,000 mAh."""
+    from dotpaint.checks import RANGES
+    name, value = command[-2:]
+    proc = run_dotpaint(*command, "--instance", str(INSTANCE))
+    assert proc.returncode == 2 and f"{name} {float(value)}: must be within {RANGES[name]}" in proc.stderr, proc.stderr

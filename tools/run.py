@@ -45,7 +45,8 @@ import zenoh
 
 from dotpaint import bus
 from dotpaint.choices import Autopilot, Estimator, Localization
-from dotpaint.checks import RUN_RECORDS, InputError, check_drawing, check_option, check_output_folder
+from dotpaint.checks import (RUN_RECORDS, InputError, check_drawing, check_option, check_options,
+                             check_output_folder)
 from dotpaint.drawing import DrawingError, default_drawing_path, load_drawing
 from dotpaint.lifecycle import LAUNCHER_PID_ENV
 from dotpaint.mavlink_udp import PortInUse, read_key_file
@@ -246,20 +247,10 @@ def check_inputs(args: argparse.Namespace):
 def resolve_inputs(args: argparse.Namespace):
     """The run's effective scenario, wall and faults from its arguments (the scenario's defaults
     filled into ``args``); :class:`InputError` and friends for anything refused."""
-    for option in ("gamma", "delta_x", "delta_y", "battery_capacity", "swap_time", "seed", "instance"):
-        check_option("--" + option.replace("_", "-"), getattr(args, option))
-    for option in ("api_loss", "api_dup"):
-        if not 0.0 <= getattr(args, option) < 1.0:
-            raise InputError(f"--{option.replace('_', '-')} {getattr(args, option)}: must be within 0..1")
-    if args.hostile < 0 or args.max_restarts < 0 or not args.timeout > 0:
-        raise InputError("--hostile and --max-restarts must be >= 0, --timeout > 0")
-    if args.return_battery is not None and not 0.0 <= args.return_battery < 1.0:
-        raise InputError(f"--return-battery {args.return_battery}: must be within 0..1")
-    if not args.speed > 0:
-        raise InputError(f"--speed {args.speed}: must be > 0")
-    if args.lockstep_timeout is not None and not args.lockstep_timeout > 0:
-        raise InputError(f"--lockstep-timeout {args.lockstep_timeout}: must be > 0")
-    if args.autopilot == "px4":
+    check_options(args, "--gamma", "--delta-x", "--delta-y", "--battery-capacity", "--swap-time", "--seed", "--instance",
+                  "--api-loss", "--api-dup", "--hostile", "--max-restarts", "--timeout", "--return-battery", "--speed",
+                  "--lockstep-timeout")
+    if args.autopilot == Autopilot.PX4:
         try:
             args.px4_dir = str(find_px4_dir(args.px4_dir))
         except Px4NotFound as exc:

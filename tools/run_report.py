@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dotpaint import airframe, bus
+from dotpaint import airframe, bus, frames
 from dotpaint.bus import MissionPhase
 from dotpaint.flight_log import read_flight_log
 from dotpaint.scenario import load_scenario
@@ -70,7 +70,7 @@ def load_run(folder: Path) -> RunRecord:
     """Raises FileNotFoundError naming the first missing file a report needs."""
     report = json.loads((folder / "report.json").read_text())
     run_args = (report.get("provenance") or {}).get("run_args", {})
-    placement = {"delta_x_m": run_args.get("delta_x", 0.0), "delta_y_m": run_args.get("delta_y", -1.1),
+    placement = {"delta_x_m": run_args.get("delta_x", 0.0), "delta_y_m": run_args.get("delta_y", -frames.NOMINAL_DISTANCE_M),
                  "gamma_deg": report.get("gamma_deg", run_args.get("gamma", 0.0))}
     estimates, models, statuses, marks, contact = [], [], [], [], {}
     if (folder / "bus.jsonl").exists():
