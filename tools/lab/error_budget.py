@@ -1,0 +1,150 @@
+"""``python -m tools.lab.error_budget``: where best+vo's error comes from, one error source switched off at a time.
+
+For each wall (the flat wall at γ = +10° and the −10/0/+10 wall of Table 2) the same best+vo mission is flown in
+the scenario as it is, with each source of error switched off in turn (the scenario's own knobs: the tracker's
+noise, latency, map scale, tracking losses and yaw drift, the crew's re-placement between sorties, the
+turbulence, the IMU's noise and biases, the rest of the rough world), and with all of them off (what is left is
+the estimator's, the painter's and the EKF's own).  Every run through ``tools.lab.campaign`` (``--scenarios``,
+case best+vo, the seeds given), then one table: the RMSE, the spread of the painted dots along the wall and in
+height, and the mission computer's position error at the contacts split along the wall, normal to it and in
+height (``localizer.csv``).  A source whose removal lowers the spread along the wall by much is a large term.
+
+What it cannot say: the terms do not add (they interact through the estimator), so "off in turn" ranks them;
+it does not apportion the error exactly.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import statistics
+import sys
+from pathlib import Path
+
+from dotpaint.scenario import load_scenario, scenario_toml
+from tools.lab import campaign, golden
+from tools.provenance import REPO, code_provenance
+
+WALLS = {"flat+10": "flat", "wall3-m10-0-p10": "wall3-m10-0-p10"}  # label -> the scenario it starts from
+# source -> {section: {key: the value that switches it off}}
+SOURCES = {
+    "as is": {},
+    "tracker noise": {"vo": {"noise_m": 0.0, "noise_yaw_deg": 0.0}},
+    "tracker latency": {"vo": {"latency_s": 0.0}},
+    "map scale": {"vo": {"scale_sigma": 0.0}},
+    "tracking losses": {"vo": {"loss_rate_per_s": 0.0}},
+    "yaw drift": {"vo": {"drift_yaw_deg_per_sqrt_s": 0.0}},
+    "crew re-placement": {"battery": {"placement_scatter_m": 0.0}},
+    "turbulence": {"disturbances": {"turbulence_sigma_w_mps": 0.0}},
+    "IMU noise and bias": {"imu": {"accel_noise_mps2": 0.0, "accel_bias_mps2": 0.0, "gyro_noise_radps": 0.0,
+                                   "gyro_bias_radps": 0.0}},
+    "rest of the rough world": {"disturbances": {"ground_effect": False, "wall_effect_coefficient": 0.0,
+                                                 "motor_thrust_scatter": 0.0, "motor_thrust_noise": 0.0}},
+}
+ALL_OFF = "all of them"
+CASE = "best+vo"
+
+
+def slug(text: str) -> str:
+    return text.replace(" ", "-").replace("+", "p")
+
+
+def scenario_files(folder: Path) -> dict[tuple[str, str], Path]:
+    """One resolved scenario file per (wall, source off), and all off: {(wall, source): path}."""
+    folder.mkdir(parents=True, exist_ok=True)
+    files = {}
+    everything = {}
+    for off in SOURCES.values():
+        for section, values in off.items():
+            everything.setdefault(section, {}).update(values)
+    for wall, base in WALLS.items():
+        for source, off in (*SOURCES.items(), (ALL_OFF, everything)):
+            scenario = load_scenario(base)
+            for section, values in off.items():
+                scenario = scenario.overridden(section, **values)
+            path = folder / f"{slug(wall)}--{slug(source)}.toml"
+            path.write_text(scenario_toml(scenario))
+            files[(wall, source)] = path
+    return files
+
+
+def run_errors(run_dir: Path) -> dict[str, float]:
+    """A run's painted-dot spread along the wall and in height (drawing dots, cm, 1 sigma) and its localiser's RMS
+    error at the contacts along the wall, normal to it and in height (cm)."""
+    dots = [r for r in csv.DictReader(open(run_dir / "dots.csv")) if r["kind"] == "drawing" and r["painted"] == "1"]
+    along = [100 * (float(r["hit_x_m"]) - float(r["ref_x_m"])) for r in dots]
+    height = [100 * (float(r["hit_z_m"]) - float(r["ref_z_m"])) for r in dots]
+    contacts = list(csv.DictReader(open(run_dir / "localizer.csv")))
+
+    def rms(key: str) -> float:
+        return 100 * math.sqrt(statistics.fmean(float(r[key]) ** 2 for r in contacts))
+
+    return {"along_sd_cm": statistics.pstdev(along), "height_sd_cm": statistics.pstdev(height),
+            "loc_along_cm": rms("err_along_wall_m"), "loc_normal_cm": rms("err_normal_m"),
+            "loc_height_cm": rms("err_vertical_m")}
+
+
+def render(out: Path, files: dict[tuple[str, str], Path], seeds: list[int], command: str) -> str:
+    results = json.loads((out / "results.json").read_text())
+    by_row = {}
+    for r in results:
+        by_row.setdefault(r["row"], []).append(r)
+    code = code_provenance()
+    lines = ["# best+vo's error budget, one source off at a time", "",
+             f"Made by `{command}` at {code['commit'][:12]}{' (dirty tree)' if code['dirty'] else ''}; "
+             f"seeds {', '.join(map(str, seeds))}; every run's folder in the campaign's `--out`. Mean over seeds; "
+             "spreads are 1 sigma of the drawing dots' painted-minus-desired position, cm; the localiser's error is "
+             "its RMS at the contacts, cm (`localizer.csv`).", ""]
+    for wall in WALLS:
+        lines += [f"## {wall}", "",
+                  "| switched off | RMSE | along the wall (sd) | height (sd) | localiser along | normal | height | "
+                  "every dot once |", "|---|---|---|---|---|---|---|---|"]
+        for source in (*SOURCES, ALL_OFF):
+            runs = by_row.get(files[(wall, source)].stem, [])
+            if not runs:
+                lines.append(f"| {source} | not flown |||||||")
+                continue
+            errors = [run_errors(out / campaign.run_name(campaign.Row(r["row"], r["row"], (), None), CASE, r["seed"]))
+                      for r in runs]
+
+            def mean(key: str) -> str:
+                return f"{statistics.fmean(e[key] for e in errors):.2f}"
+
+            rmse = statistics.fmean(r["rmse_cm"] for r in runs)
+            once = all(r.get("exactly_once") for r in runs)
+            lines.append(f"| {source if source != 'as is' else '(nothing: as is)'} | {rmse:.2f} | "
+                         f"{mean('along_sd_cm')} | {mean('height_sd_cm')} | {mean('loc_along_cm')} | "
+                         f"{mean('loc_normal_cm')} | {mean('loc_height_cm')} | {'yes' if once else 'NO'} "
+                         f"({len(runs)} runs) |")
+        lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m tools.lab.error_budget", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
+    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--out", default="runs/error_budget", help="the campaign's folder (its runs, results.json)")
+    p.add_argument("--result", default=str(REPO / "results" / "error_budget.md"))
+    p.add_argument("--render-only", action="store_true", help="fly nothing: tabulate what --out holds")
+    p.add_argument("--drawing", help="drawing CSV for every run (default: the 140-dot house)")
+    golden.add_golden_argument(p)
+    args = p.parse_args(argv)
+    out = Path(args.out)
+    files = scenario_files(out / "scenarios")
+    argv_campaign = ["--scenarios", *map(str, files.values()), "--cases", CASE, "--seeds", *map(str, args.seeds),
+                     "--jobs", str(args.jobs), "--out", str(out), "--no-plots", "--golden", args.golden,
+                     *(["--drawing", args.drawing] if args.drawing else [])]
+    code = campaign.main([*argv_campaign, *(["--render-only"] if args.render_only else [])])
+    if code != 0:
+        return code
+    command = "python -m tools.lab.error_budget " + " ".join(argv if argv is not None else sys.argv[1:])
+    Path(args.result).write_text(render(out, files, args.seeds, command.strip()))
+    print(args.result)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
