@@ -1,9 +1,11 @@
 """MAV_CMD_INJECT_FAILURE, as PX4's ``failure`` command (obeyed only with SYS_FAILURE_EN 1).
 
 A failure is applied where the autopilot meets its vehicle, as PX4 applies it in its drivers and
-simulator: :class:`FaultyHal` wraps the HAL (a stuck gyro or accelerometer, a motor off) and
-:meth:`FailureInjector.vision` filters the external vision (off), so the
-flight code, the telemetry and the mission computer all see the failed sensor.  What each does to a
+simulator: :class:`FaultyHal` wraps the HAL (a stuck gyro or accelerometer, a motor off, a battery that reads
+wrong) and :meth:`FailureInjector.vision` filters the external vision (off), so the
+flight code, the telemetry and the mission computer all see the failed sensor.  A battery that reads wrong
+reports, as PX4's failure injection does, the remaining charge just below the threshold ``SYS_FAIL_BAT_LVL``
+selects (1 low, 2 critical, 3 emergency), so that stage of the low-battery failsafe acts.  What each does to a
 mission is in docs/reliability.md ("Vehicle faults").
 """
 from __future__ import annotations
@@ -14,6 +16,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.hal import BatterySample, ImuSample, PoseSample, VehicleHal
+from autopilot.params import ParamStore
 from dotpaint.px4 import FAILURE_TYPES, FAILURE_UNITS
 
 SUPPORTED = {
@@ -21,7 +24,10 @@ SUPPORTED = {
     mavlink.FAILURE_UNIT_SENSOR_ACCEL: (mavlink.FAILURE_TYPE_STUCK,),
     mavlink.FAILURE_UNIT_SENSOR_VIO: (mavlink.FAILURE_TYPE_OFF,),  # stuck: EKF2 rejects it by its innovations; not here
     mavlink.FAILURE_UNIT_SYSTEM_MOTOR: (mavlink.FAILURE_TYPE_OFF,),
+    mavlink.FAILURE_UNIT_SYSTEM_BATTERY: (mavlink.FAILURE_TYPE_WRONG,),
 }
+BATTERY_WRONG_MARGIN = 0.01  # below the selected threshold (PX4's trigger_margin)
+BATTERY_LEVEL_THRESHOLDS = {1: "BAT_LOW_THR", 2: "BAT_CRIT_THR", 3: "BAT_EMERGEN_THR"}  # SYS_FAIL_BAT_LVL ->
 UNIT_NAMES = {value: name for name, value in FAILURE_UNITS.items()}
 TYPE_NAMES = {value: name for name, value in FAILURE_TYPES.items()}
 Vision = tuple[tuple[float, float, float], tuple[float, float, float], float]  # position, velocity NED, yaw
@@ -30,7 +36,8 @@ Vision = tuple[tuple[float, float, float], tuple[float, float, float], float]  #
 class FailureInjector:
     """The active failures: unit -> (type, instance); instance 0 is every instance (PX4)."""
 
-    def __init__(self):
+    def __init__(self, params: ParamStore):
+        self.params = params
         self.active: dict[int, tuple[int, int]] = {}
         self._stuck_imu: ImuSample | None = None
 
@@ -59,6 +66,12 @@ class FailureInjector:
     def vision(self, measurement: Vision) -> Vision | None:
         """The vision measurement the estimator gets: None while the vision is off."""
         return None if mavlink.FAILURE_UNIT_SENSOR_VIO in self.active else measurement
+
+    def battery(self, sample: BatterySample) -> BatterySample:
+        if mavlink.FAILURE_UNIT_SYSTEM_BATTERY not in self.active:
+            return sample
+        threshold = self.params[BATTERY_LEVEL_THRESHOLDS[int(self.params["SYS_FAIL_BAT_LVL"])]]
+        return dataclasses.replace(sample, remaining_fraction=max(threshold - BATTERY_WRONG_MARGIN, 0.0))
 
     def motors(self, thrust_fraction: np.ndarray) -> np.ndarray:
         failure = self.active.get(mavlink.FAILURE_UNIT_SYSTEM_MOTOR)
@@ -89,7 +102,7 @@ class FaultyHal:
         return self._hal.read_pose()
 
     def read_battery(self) -> BatterySample:
-        return self._hal.read_battery()
+        return self.failures.battery(self._hal.read_battery())
 
     def write_motors(self, thrust_fraction: np.ndarray) -> None:
         self._hal.write_motors(self.failures.motors(thrust_fraction))

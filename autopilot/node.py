@@ -40,10 +40,10 @@ class AutopilotNode:
                  airframe: AirframeParams = NOMINAL_AIRFRAME):
         """``vision``: take position from external vision (ODOMETRY / VISION_POSITION_ESTIMATE)
         instead of the HAL's pose; then the HAL's pose is never read."""
-        self.failures = FailureInjector()
+        self.params = params or ParamStore()
+        self.failures = FailureInjector(self.params)
         self.hal = FaultyHal(hal, self.failures)
         self.vision = vision
-        self.params = params or ParamStore()
         self.tlog = tlog
         self.links = [LinkState(UdpLink(c, tlog), c.streams_hz) for c in links]
         for state in self.links:

@@ -43,6 +43,7 @@ SPECS = [
     ParamSpec("FD_FAIL_R_TTRI", 0.3, minimum=0.02, maximum=5.0),  # s beyond FD_FAIL_R before it counts
     ParamSpec("FD_FAIL_P_TTRI", 0.3, minimum=0.02, maximum=5.0),
     ParamSpec("SYS_FAILURE_EN", 0, INT32, 0, 1),  # 1: MAV_CMD_INJECT_FAILURE is obeyed (PX4's `failure` command)
+    ParamSpec("SYS_FAIL_BAT_LVL", 2, INT32, 1, 3),  # a battery failed "wrong" reads just below: 1 low, 2 critical, 3 emergency
     ParamSpec("BAT_LOW_THR", 0.15, minimum=0.12, maximum=0.5),
     ParamSpec("BAT_CRIT_THR", 0.07, minimum=0.05, maximum=0.25),
     ParamSpec("BAT_EMERGEN_THR", 0.05, minimum=0.03, maximum=0.25),

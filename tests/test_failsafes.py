@@ -7,9 +7,9 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.commander import Commander, LandedState
-from autopilot.failsafe import FailureDetector
+from autopilot.failsafe import BatteryFailsafe, FailureDetector
 from autopilot.failure_injection import FailureInjector
-from autopilot.hal import ImuSample, PoseSample
+from autopilot.hal import BatterySample, ImuSample, PoseSample
 from autopilot.params import ParamStore
 from autopilot.vision_source import DEAD_RECKON_AFTER_S, VisionPositionSource
 from dotpaint import frames
@@ -112,7 +112,7 @@ def test_the_failure_detector_cuts_the_motors_after_its_trigger_time_beyond_the_
 
 
 def test_the_failure_injector_fails_what_it_supports_and_refuses_the_rest():
-    failures = FailureInjector()
+    failures = FailureInjector(ParamStore())
     assert failures.inject(mavlink.FAILURE_UNIT_SENSOR_GPS, mavlink.FAILURE_TYPE_OFF, 0) == mavlink.MAV_RESULT_UNSUPPORTED
     assert failures.inject(mavlink.FAILURE_UNIT_SENSOR_VIO, mavlink.FAILURE_TYPE_WRONG, 0) == mavlink.MAV_RESULT_UNSUPPORTED
     assert failures.inject(mavlink.FAILURE_UNIT_SYSTEM_MOTOR, mavlink.FAILURE_TYPE_OFF, 3) == mavlink.MAV_RESULT_ACCEPTED
@@ -127,6 +127,24 @@ def test_the_failure_injector_fails_what_it_supports_and_refuses_the_rest():
     assert failures.vision(vision) is None
     failures.inject(mavlink.FAILURE_UNIT_SENSOR_VIO, mavlink.FAILURE_TYPE_OK, 0)
     assert failures.vision(vision) == vision
+
+
+@pytest.mark.parametrize("level,threshold,mode", [(2, "BAT_CRIT_THR", Px4Mode.RTL), (3, "BAT_EMERGEN_THR", Px4Mode.LAND)])
+def test_a_battery_failed_wrong_reads_below_its_level_and_the_battery_failsafe_acts(level, threshold, mode):
+    """PX4's failure injection: the pack reads just below the threshold SYS_FAIL_BAT_LVL selects, so that stage of
+    the low-battery failsafe acts (COM_LOW_BAT_ACT 3: Return at critical, Land at emergency); the reading stays
+    wrong after a swap, so the mission computer never sees a fresh pack (docs/reliability.md)."""
+    c, texts = flying_commander()
+    params = c.params
+    params.set("SYS_FAIL_BAT_LVL", level)
+    failures = FailureInjector(params)
+    full = BatterySample(16.0, 5.0, 10.0, 0.93, 4)
+    assert failures.battery(full) == full
+    assert failures.inject(mavlink.FAILURE_UNIT_SYSTEM_BATTERY, mavlink.FAILURE_TYPE_WRONG, 0) == mavlink.MAV_RESULT_ACCEPTED
+    wrong = failures.battery(full)
+    assert wrong.remaining_fraction == pytest.approx(params[threshold] - 0.01) and wrong.voltage_v == full.voltage_v
+    BatteryFailsafe(params, c, lambda severity, text: texts.append(text)).update(1.0, wrong.remaining_fraction)
+    assert c.mode == mode
 
 
 def test_the_vision_back_after_dead_reckoning_is_a_reset_that_moves_the_hold_with_it():
