@@ -11,6 +11,10 @@ be flown again.
 
 What it cannot see: a change that moves no golden run but moves another scene (another angle, a long
 drawing, real PX4: ``results/px4.md`` is flown by PX4, not by the own autopilot).  Five scenes are a sample.
+
+Byte-identical dots hold on one class of CPU: NumPy picks its SIMD kernels at run time (e.g. AVX-512 ones for
+float64 transcendentals), and those may differ from the AVX2 ones in the last bit.  The fingerprints therefore
+name the host class that made them (:func:`host_class`); on another class the runs are flown but not compared.
 """
 from __future__ import annotations
 
@@ -19,6 +23,7 @@ import concurrent.futures
 import functools
 import hashlib
 import json
+import platform
 import subprocess
 import sys
 import tempfile
@@ -59,6 +64,13 @@ GOLDEN_RUNS = (
 
 class GoldenRunFailed(RuntimeError):
     pass
+
+
+def host_class() -> dict:
+    """What decides whether this host's floats are the fingerprints' bit for bit: the machine and the SIMD kernels
+    NumPy dispatches to here (numba compiles without fast-math, so its code rounds alike on any x86-64)."""
+    from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__  # what np.show_runtime reads
+    return {"machine": platform.machine(), "numpy_simd": [f for f in __cpu_dispatch__ if __cpu_features__.get(f)]}
 
 
 def _fly_one(run: GoldenRun, root: Path, plots: bool) -> tuple[str, str]:
@@ -143,11 +155,15 @@ def main(argv: list[str] | None = None) -> int:
         code = code_provenance()
         FINGERPRINTS.write_text(json.dumps({
             "command": "python -m tools.lab.golden --update", "commit": code["commit"], "dirty": code["dirty"],
-            "behaviour": behaviour(now), "runs": {run.name: {"run_args": list(run.run_args),
+            "behaviour": behaviour(now), "host": host_class(), "runs": {run.name: {"run_args": list(run.run_args),
                                                              "drawing": [list(p) for p in run.drawing],
                                                              "dots_sha256": now[run.name]} for run in GOLDEN_RUNS},
         }, indent=2) + "\n")
         print(f"golden: {FINGERPRINTS.relative_to(REPO)} written, behaviour {behaviour(now)[:12]}")
+        return 0
+    if host_class() != committed().get("host"):
+        print(f"golden: the fingerprints were made on {committed().get('host')}, this host is {host_class()}: its "
+              "dots are not comparable bit for bit (flown to completion only)", file=sys.stderr)
         return 0
     then = {name: run["dots_sha256"] for name, run in committed()["runs"].items()}
     changed = moved(now, then)
