@@ -91,8 +91,12 @@ def render(out: Path, files: dict[tuple[str, str], Path], seeds: list[int], comm
     for r in results:
         by_row.setdefault(r["row"], []).append(r)
     code = code_provenance()
+    flown_at = sorted({r["provenance"]["commit"][:12] + (" (dirty)" if r["provenance"].get("dirty") else "")
+                       for r in results if r.get("provenance")})
+    behaviours = sorted({r["behaviour"][:12] for r in results if r.get("behaviour")})
     lines = ["# best+vo's error budget, one source off at a time", "",
-             f"Made by `{command}` at {code['commit'][:12]}{' (dirty tree)' if code['dirty'] else ''}; "
+             f"Made by `{command}`, rendered at {code['commit'][:12]}{' (dirty tree)' if code['dirty'] else ''}; "
+             f"its runs flown at {', '.join(flown_at)} (behaviour {', '.join(behaviours)}: the golden runs' dots); "
              f"seeds {', '.join(map(str, seeds))}; every run's folder in the campaign's `--out`. Mean over seeds; "
              "spreads are 1 sigma of the drawing dots' painted-minus-desired position, cm; the localiser's error is "
              "its RMS at the contacts, cm (`localizer.csv`).", ""]
