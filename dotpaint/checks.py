@@ -22,6 +22,7 @@ EDGE_MARGIN_M = 0.5  # room at each end of the wall for a registration dot (0.25
 MIN_DOT_HEIGHT_M = 0.3  # lower, the rotors reach the floor's ground effect and the landing detector
 MAX_DOT_HEIGHT_M = HEIGHT_M - 0.3  # the pad stays on the wall, not over its top edge
 
+
 @dataclass(frozen=True)
 class Range:
     """An option's accepted values: low..high, each end included unless said open."""
@@ -40,7 +41,8 @@ class Range:
         return f"{self.low:g}..{self.high:g}" + (f", {' and '.join(excluded)} excluded" if excluded else "")
 
 
-# Every numeric option of every command, by its flag.  Placement: what the paper tests and more (gamma within
+# The numeric options' accepted values, by flag: one table for every command that takes the option (run, sim,
+# mission).  Placement: what the paper tests and more (gamma within
 # the +-30 deg a wall segment may have; the drone starts 0.5-3 m from O_w).
 RANGES = {
     "--gamma": Range(-MAX_ANGLE_DEG, MAX_ANGLE_DEG),
