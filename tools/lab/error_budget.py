@@ -7,7 +7,9 @@ turbulence, the IMU's noise and biases, the rest of the rough world), and with a
 the estimator's, the painter's and the EKF's own).  Every run through ``tools.lab.campaign`` (``--scenarios``,
 case best+vo, the seeds given), then one table: the RMSE, the spread of the painted dots along the wall and in
 height, and the mission computer's position error at the contacts split along the wall, normal to it and in
-height (``localizer.csv``).  A source whose removal lowers the spread along the wall by much is a large term.
+height (``localizer.csv``), and the painter's steering error: each touch against its aim as the mission computer
+saw both (``journal.jsonl``).  A source whose removal lowers the spread along the wall by much is a large term; a
+steering error that follows the spread says the dots go astray between the estimate and the touch.
 
 What it cannot say: the terms do not add (they interact through the estimator), so "off in turn" ranks them;
 it does not apportion the error exactly.
@@ -76,13 +78,25 @@ def run_errors(run_dir: Path) -> dict[str, float]:
     along = [100 * (float(r["hit_x_m"]) - float(r["ref_x_m"])) for r in dots]
     height = [100 * (float(r["hit_z_m"]) - float(r["ref_z_m"])) for r in dots]
     contacts = list(csv.DictReader(open(run_dir / "localizer.csv")))
+    steering = steering_errors_cm(run_dir)
 
     def rms(key: str) -> float:
         return 100 * math.sqrt(statistics.fmean(float(r[key]) ** 2 for r in contacts))
 
     return {"along_sd_cm": statistics.pstdev(along), "height_sd_cm": statistics.pstdev(height),
+            "steer_x_sd_cm": statistics.pstdev(x for x, _ in steering),
+            "steer_height_sd_cm": statistics.pstdev(z for _, z in steering),
             "loc_along_cm": rms("err_along_wall_m"), "loc_normal_cm": rms("err_normal_m"),
             "loc_height_cm": rms("err_vertical_m")}
+
+
+def steering_errors_cm(run_dir: Path) -> list[tuple[float, float]]:
+    """Where each drawing dot's touch was against where the painter aimed it, as the mission computer itself saw
+    both (the journal: contact minus target, R_rho), x and height, cm.  x is along the wall within the wall's angle
+    to x_rho (<= 20 deg on these walls: its depth error enters by sin 20 deg at most)."""
+    lines = [json.loads(line) for line in open(run_dir / "journal.jsonl")]
+    return [(100 * (d["contact_rho"][0] - d["target_rho"][0]), 100 * (d["contact_rho"][2] - d["target_rho"][2]))
+            for d in lines if d["type"] == "dot" and d["kind"] == "drawing"]
 
 
 def render(out: Path, files: dict[tuple[str, str], Path], seeds: list[int], command: str) -> str:
@@ -99,15 +113,16 @@ def render(out: Path, files: dict[tuple[str, str], Path], seeds: list[int], comm
              f"its runs flown at {', '.join(flown_at)} (behaviour {', '.join(behaviours)}: the golden runs' dots); "
              f"seeds {', '.join(map(str, seeds))}; every run's folder in the campaign's `--out`. Mean over seeds; "
              "spreads are 1 sigma of the drawing dots' painted-minus-desired position, cm; the localiser's error is "
-             "its RMS at the contacts, cm (`localizer.csv`).", ""]
+             "its RMS at the contacts, cm (`localizer.csv`); the steering error is the touch against the painter's aim "
+             "as the mission computer saw both (`journal.jsonl`: contact minus target), 1 sigma, cm.", ""]
     for wall in WALLS:
         lines += [f"## {wall}", "",
-                  "| switched off | RMSE | along the wall (sd) | height (sd) | localiser along | normal | height | "
-                  "every dot once |", "|---|---|---|---|---|---|---|---|"]
+                  "| switched off | RMSE | along the wall (sd) | height (sd) | steering x (sd) | steering height (sd) | "
+                  "localiser along | normal | height | every dot once |", "|---|---|---|---|---|---|---|---|---|---|"]
         for source in (*SOURCES, ALL_OFF):
             runs = by_row.get(files[(wall, source)].stem, [])
             if not runs:
-                lines.append(f"| {source} | not flown |||||||")
+                lines.append(f"| {source} | not flown |||||||||")
                 continue
             errors = [run_errors(out / campaign.run_name(campaign.Row(r["row"], r["row"], (), None), CASE, r["seed"]))
                       for r in runs]
@@ -118,7 +133,8 @@ def render(out: Path, files: dict[tuple[str, str], Path], seeds: list[int], comm
             rmse = statistics.fmean(r["rmse_cm"] for r in runs)
             once = all(r.get("exactly_once") for r in runs)
             lines.append(f"| {source if source != 'as is' else '(nothing: as is)'} | {rmse:.2f} | "
-                         f"{mean('along_sd_cm')} | {mean('height_sd_cm')} | {mean('loc_along_cm')} | "
+                         f"{mean('along_sd_cm')} | {mean('height_sd_cm')} | {mean('steer_x_sd_cm')} | "
+                         f"{mean('steer_height_sd_cm')} | {mean('loc_along_cm')} | "
                          f"{mean('loc_normal_cm')} | {mean('loc_height_cm')} | {'yes' if once else 'NO'} "
                          f"({len(runs)} runs) |")
         lines.append("")
