@@ -93,7 +93,7 @@ def run_errors(run_dir: Path) -> dict[str, float]:
 def steering_errors_cm(run_dir: Path) -> list[tuple[float, float]]:
     """Where each drawing dot's touch was against where the painter aimed it, as the mission computer itself saw
     both (the journal: contact minus target, R_rho), x and height, cm.  x is along the wall within the wall's angle
-    to x_rho (<= 20 deg on these walls: its depth error enters by sin 20 deg at most)."""
+    to x_rho (10 deg on both walls here: the depth error enters by sin 10 deg, a sixth of it)."""
     lines = [json.loads(line) for line in open(run_dir / "journal.jsonl")]
     return [(100 * (d["contact_rho"][0] - d["target_rho"][0]), 100 * (d["contact_rho"][2] - d["target_rho"][2]))
             for d in lines if d["type"] == "dot" and d["kind"] == "drawing"]
