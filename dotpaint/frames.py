@@ -26,10 +26,11 @@ import numpy as np
 STANDARD_GRAVITY_MPS2 = 9.80665  # g_n (ISO 80000-3); every module's gravity
 GRAVITY_NED_MPS2 = np.array([0.0, 0.0, STANDARD_GRAVITY_MPS2])  # gravity's acceleration in NED (down)
 
-# Diagonal flip between a z-up frame and its z-down image (FLU <-> FRD,
-# R_rho <-> NED).  It is its own inverse.
 # d: the operator is told to place the drone this far in front of O_w (the paper's delta = [0, -d, 0] with no error)
 NOMINAL_DISTANCE_M = 1.1
+
+# Diagonal flip between a z-up frame and its z-down image (FLU <-> FRD,
+# R_rho <-> NED).  It is its own inverse.
 FLIP_YZ = np.diag([1.0, -1.0, -1.0])
 _FLIP_YZ_SIGNS = np.array([1.0, -1.0, -1.0])  # the same flip, elementwise (a vector op, not a matrix product)
 

@@ -161,11 +161,12 @@ def main(argv: list[str] | None = None) -> int:
         }, indent=2) + "\n")
         print(f"golden: {FINGERPRINTS.relative_to(REPO)} written, behaviour {behaviour(now)[:12]}")
         return 0
-    if host_class() != committed().get("host"):
-        print(f"golden: the fingerprints were made on {committed().get('host')}, this host is {host_class()}: its "
+    fingerprints, here = committed(), host_class()
+    if here != fingerprints.get("host"):
+        print(f"golden: the fingerprints were made on {fingerprints.get('host')}, this host is {here}: its "
               "dots are not comparable bit for bit (flown to completion only)", file=sys.stderr)
         return 0
-    then = {name: run["dots_sha256"] for name, run in committed()["runs"].items()}
+    then = {name: run["dots_sha256"] for name, run in fingerprints["runs"].items()}
     changed = moved(now, then)
     if not changed:
         print(f"golden: the {len(now)} golden runs fly the committed dots (behaviour {behaviour(now)[:12]}): "
