@@ -1,9 +1,12 @@
 """The error budget (tools/lab/error_budget.py): its scenarios each switch off exactly their source; its steering
 errors are read from the journal as the mission computer wrote it."""
+import math
 from dataclasses import asdict, replace
 
+import pytest
+
 from dotpaint import bus
-from dotpaint.scenario import load_scenario
+from dotpaint.scenario import load_scenario, scenario_toml
 from mission.journal import Journal
 from tools.lab import error_budget
 
@@ -26,14 +29,46 @@ def test_each_budget_scenario_switches_off_its_source_and_nothing_else(tmp_path)
             assert all(flown[section][key] == value for key, value in values.items()), (wall, source)
 
 
+def _run_folder(path, gamma_deg, contacts, sorties, hits_x):
+    """A run folder as a run leaves it: the effective scenario, the mission's own journal, the scored dots."""
+    (path / "scenario.toml").write_text(scenario_toml(load_scenario("flat").overridden("placement", gamma_deg=gamma_deg)))
+    dots = [bus.DotState(0, "registration", [0.0, 0.0, 1.0], [0.0, 1.1, 1.0])] + [
+        bus.DotState(i + 1, "drawing", [0.5 * i, 0.0, 1.2], [0.5 * i, 1.1, 1.2]) for i in range(len(contacts) - 1)]
+    journal = Journal(path / "journal.jsonl")
+    journal.write_plan(dots, [None] * len(dots))
+    for dot, contact, sortie in zip(dots, contacts, sorties):
+        journal.write_dot(replace(dot, painted=True, contact_rho=contact, contact_time_s=1.0, sortie=sortie))
+    (path / "dots.csv").write_text("index,kind,ref_x_m,ref_y_m,ref_z_m,hit_x_m,hit_y_m,hit_z_m,painted\n" + "".join(
+        f"{d.index},{d.kind},{d.ref_w[0]},0,{d.ref_w[2]},{d.ref_w[0] + hit},0,{d.ref_w[2]},1\n"
+        for d, hit in zip(dots, hits_x)))
+
+
 def test_steering_errors_are_each_drawing_touch_against_its_aim_as_the_journal_has_them(tmp_path):
-    """Read from a journal the mission computer's own writer made: contact minus target, x and height, cm."""
-    dots = [bus.DotState(0, "registration", [0.0, 0.0, 1.0], [0.0, 1.1, 1.0]),
-            bus.DotState(1, "drawing", [0.5, 0.0, 1.2], [0.5, 1.1, 1.2]),
-            bus.DotState(2, "drawing", [-0.5, 0.0, 1.0], [-0.5, 1.1, 1.0])]
-    journal = Journal(tmp_path / "journal.jsonl")
-    journal.write_plan(dots, [None] * 3)
-    for dot, contact in zip(dots, ([0.01, 1.1, 1.0], [0.53, 1.12, 1.19], [-0.52, 1.09, 1.04])):
-        journal.write_dot(replace(dot, painted=True, contact_rho=contact, contact_time_s=1.0, sortie=1))
+    """Read from a journal the mission computer's own writer made: contact minus target, along the wall and in
+    height, cm; at gamma 0 the wall's axis is x."""
+    _run_folder(tmp_path, 0.0, ([0.01, 1.1, 1.0], [0.03, 1.12, 1.19], [0.48, 1.09, 1.24]), (1, 1, 1), (0, 0, 0))
     steering = error_budget.steering_errors_cm(tmp_path)
     assert [tuple(round(v, 6) for v in s) for s in steering] == [(3.0, -1.0), (-2.0, 4.0)]
+
+
+def test_steering_is_taken_along_the_wall_as_it_lies_in_the_tracker_frame(tmp_path):
+    """At gamma 30 deg a miss purely along the wall (2 cm) has x 1.73 and y -1 cm in R_rho."""
+    g = math.radians(30.0)
+    _run_folder(tmp_path, 30.0, ([0.0, 1.1, 1.0], [0.02 * math.cos(g), 1.1 - 0.02 * math.sin(g), 1.2]), (1, 1),
+                (0, 0))
+    assert error_budget.steering_errors_cm(tmp_path)[0][0] == pytest.approx(2.0)
+
+
+def test_the_along_wall_spread_splits_into_steering_sortie_frames_and_the_rest_in_squares(tmp_path):
+    """Two sorties whose frames are 2 cm apart, steering 1 cm either way, and 0.5 cm of scatter within them."""
+    steer_x = [0.01, -0.01, 0.01, -0.01]
+    hits = [0.0] + [s + f + w for s, f, w in zip(steer_x, [0.01, 0.01, -0.01, -0.01], [0.005, -0.005, -0.005, 0.005])]
+    contacts = [[0.0, 1.1, 1.0]] + [[0.5 * i + s, 1.1, 1.2] for i, s in enumerate(steer_x)]
+    _run_folder(tmp_path, 0.0, contacts, (1, 1, 1, 2, 2), hits)
+    parts = error_budget.along_wall_parts_cm(tmp_path)
+    assert parts["steering_cm"] == pytest.approx(1.0)
+    assert parts["frames_cm"] == pytest.approx(1.0)
+    assert parts["within_cm"] == pytest.approx(0.5)
+    assert parts["sorties"] == 2
+    assert parts["along_sd_cm"] ** 2 == pytest.approx(
+        parts["steering_cm"] ** 2 + parts["frames_cm"] ** 2 + parts["within_cm"] ** 2 + parts["cross_cm2"])

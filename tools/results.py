@@ -106,7 +106,7 @@ def rmse_cm_from_csv(path: Path) -> float:
     return rms_cm(errors)
 
 
-def _wall_axes_rho(wall: WallGeometry, ref_w: np.ndarray, gamma_rad: float) -> tuple[np.ndarray, np.ndarray]:
+def wall_axes_rho(wall: WallGeometry, ref_w: np.ndarray, gamma_rad: float) -> tuple[np.ndarray, np.ndarray]:
     """(along, normal) of the wall segment behind ``ref_w``, in R_rho of a drone placed at gamma."""
     seg = wall.segments[wall.segment_at_x(ref_w[0])]
     g = math.radians(seg.angle_deg) + gamma_rad
@@ -119,7 +119,7 @@ def localizer_in_wall_plane_rmse_cm(score: Score, wall: WallGeometry, gamma_rad:
     errors = []
     for d in score.dots:
         if d.localizer_error_rho is not None:
-            _, normal = _wall_axes_rho(wall, d.ref_w, gamma_rad)
+            _, normal = wall_axes_rho(wall, d.ref_w, gamma_rad)
             errors.append(np.linalg.norm(d.localizer_error_rho - (d.localizer_error_rho @ normal) * normal))
     return rms_cm(errors)
 
@@ -131,7 +131,7 @@ def write_localizer_csv(path: Path, score: Score, wall: WallGeometry, gamma_rad:
         for d in score.dots:
             if d.localizer_error_rho is not None:
                 v = d.localizer_error_rho
-                along, normal = _wall_axes_rho(wall, d.ref_w, gamma_rad)
+                along, normal = wall_axes_rho(wall, d.ref_w, gamma_rad)
                 writer.writerow([d.index, f"{d.contact_time_s:.3f}", f"{v @ along:.5f}", f"{v @ normal:.5f}",
                                  f"{v[2]:.5f}"])
 

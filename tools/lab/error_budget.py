@@ -24,9 +24,12 @@ import statistics
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from dotpaint.scenario import load_scenario, scenario_toml
 from tools.lab import campaign, golden
 from tools.provenance import REPO, code_provenance
+from tools.results import wall_axes_rho
 
 WALLS = {"flat+10": "flat", "wall3-m10-0-p10": "wall3-m10-0-p10"}  # label -> the scenario it starts from
 # source -> {section: {key: the value that switches it off}}
@@ -84,7 +87,7 @@ def run_errors(run_dir: Path) -> dict[str, float]:
         return 100 * math.sqrt(statistics.fmean(float(r[key]) ** 2 for r in contacts))
 
     return {"along_sd_cm": statistics.pstdev(along), "height_sd_cm": statistics.pstdev(height),
-            "steer_x_sd_cm": statistics.pstdev(x for x, _ in steering),
+            "steer_along_sd_cm": statistics.pstdev(x for x, _ in steering),
             "steer_height_sd_cm": statistics.pstdev(z for _, z in steering),
             "loc_along_cm": rms("err_along_wall_m"), "loc_normal_cm": rms("err_normal_m"),
             "loc_height_cm": rms("err_vertical_m")}
@@ -92,11 +95,44 @@ def run_errors(run_dir: Path) -> dict[str, float]:
 
 def steering_errors_cm(run_dir: Path) -> list[tuple[float, float]]:
     """Where each drawing dot's touch was against where the painter aimed it, as the mission computer itself saw
-    both (the journal: contact minus target, R_rho), x and height, cm.  x is along the wall within the wall's angle
-    to x_rho (10 deg on both walls here: the depth error enters by sin 10 deg, a sixth of it)."""
+    both (the journal: contact minus target, R_rho), along the wall (the true wall's axis in R_rho at the run's
+    gamma: the painter's frame is the tracker's) and in height, cm, in painting order."""
+    return [(along, height) for _, along, height in _steering(run_dir)]
+
+
+def _steering(run_dir: Path) -> list[tuple[dict, float, float]]:
+    scenario = load_scenario(str(run_dir / "scenario.toml"))
+    wall, gamma_rad = scenario.wall_geometry(), math.radians(scenario.placement.gamma_deg)
     lines = [json.loads(line) for line in open(run_dir / "journal.jsonl")]
-    return [(100 * (d["contact_rho"][0] - d["target_rho"][0]), 100 * (d["contact_rho"][2] - d["target_rho"][2]))
-            for d in lines if d["type"] == "dot" and d["kind"] == "drawing"]
+    out = []
+    for d in lines:
+        if d["type"] == "dot" and d["kind"] == "drawing":
+            miss = np.subtract(d["contact_rho"], d["target_rho"])
+            along, _ = wall_axes_rho(wall, np.array(d["ref_w"]), gamma_rad)
+            out.append((d, 100 * float(miss @ along), 100 * float(miss[2])))
+    return out
+
+
+def along_wall_parts_cm(run_dir: Path) -> dict[str, float]:
+    """The along-wall error of a run's drawing dots (painted minus desired, cm) split into the painter's steering
+    (as in :func:`steering_errors_cm`) and the rest, the mission computer's error of where the pad was; the rest
+    into its mean in each sortie about the run's mean (the sortie's frame: the crew's placement, the first
+    contacts' registration) and its scatter within a sortie (the localiser).  ``mean`` is the run's mean along-wall
+    error, which the RMSE counts and the spread does not.  By construction along_sd**2 = steering**2 + frames**2 +
+    within**2 + cross, cross the steering's covariance with the rest, twice (cm**2)."""
+    rows = {int(r["index"]): r for r in csv.DictReader(open(run_dir / "dots.csv"))}
+    steering = _steering(run_dir)
+    true = np.array([100 * (float(rows[d["index"]]["hit_x_m"]) - float(rows[d["index"]]["ref_x_m"]))
+                     for d, _, _ in steering])
+    steer = np.array([along for _, along, _ in steering])
+    sortie = np.array([d["sortie"] for d, _, _ in steering])
+    rest = true - steer
+    sortie_mean = np.array([rest[sortie == s].mean() for s in sortie])
+    return {"along_sd_cm": float(true.std()), "steering_cm": float(steer.std()),
+            "frames_cm": float(np.sqrt(np.mean((sortie_mean - rest.mean()) ** 2))),
+            "within_cm": float((rest - sortie_mean).std()),
+            "cross_cm2": float(2 * np.mean((steer - steer.mean()) * (rest - rest.mean()))),
+            "mean_cm": float(true.mean()), "sorties": float(len(set(sortie.tolist())))}
 
 
 def render(out: Path, files: dict[tuple[str, str], Path], seeds: list[int], command: str) -> str:
@@ -114,30 +150,44 @@ def render(out: Path, files: dict[tuple[str, str], Path], seeds: list[int], comm
              f"seeds {', '.join(map(str, seeds))}; every run's folder in the campaign's `--out`. Mean over seeds; "
              "spreads are 1 sigma of the drawing dots' painted-minus-desired position, cm; the localiser's error is "
              "its RMS at the contacts, cm (`localizer.csv`); the steering error is the touch against the painter's aim "
-             "as the mission computer saw both (`journal.jsonl`: contact minus target), 1 sigma, cm.", ""]
+             "as the mission computer saw both (`journal.jsonl`: contact minus target; along the wall's axis), 1 "
+             "sigma, cm.  The second table of each wall splits the spread along the wall: steering, the sorties' "
+             "frames (the rest's mean in each sortie: crew placement, registration), the rest within a sortie, the "
+             "steering's covariance with the rest (twice, cm²; the four add in squares to the spread), and the "
+             "run's mean along the wall (in the RMSE, not in the spread).", ""]
     for wall in WALLS:
-        lines += [f"## {wall}", "",
-                  "| switched off | RMSE | along the wall (sd) | height (sd) | steering x (sd) | steering height (sd) | "
-                  "localiser along | normal | height | every dot once |", "|---|---|---|---|---|---|---|---|---|---|"]
+        table = ["| switched off | RMSE | along the wall (sd) | height (sd) | steering along (sd) | "
+                 "steering height (sd) | localiser along | normal | height | every dot once |",
+                 "|---|---|---|---|---|---|---|---|---|---|"]
+        parts = ["| switched off | along the wall (sd) | steering | sorties' frames | within sorties | cross (cm²) | "
+                 "mean along | sorties |", "|---|---|---|---|---|---|---|---|"]
         for source in (*SOURCES, ALL_OFF):
+            label = source if source != "as is" else "(nothing: as is)"
             runs = by_row.get(files[(wall, source)].stem, [])
             if not runs:
-                lines.append(f"| {source} | not flown |||||||||")
+                table.append(f"| {label} | not flown |||||||||")
+                parts.append(f"| {label} | not flown |||||||")
                 continue
-            errors = [run_errors(out / campaign.run_name(campaign.Row(r["row"], r["row"], (), None), CASE, r["seed"]))
-                      for r in runs]
+            folders = [out / campaign.run_name(campaign.Row(r["row"], r["row"], (), None), CASE, r["seed"])
+                       for r in runs]
+            errors = [run_errors(f) for f in folders]
+            split = [along_wall_parts_cm(f) for f in folders]
 
-            def mean(key: str) -> str:
-                return f"{statistics.fmean(e[key] for e in errors):.2f}"
+            def mean(key: str, of: list[dict] = errors) -> str:
+                return f"{statistics.fmean(e[key] for e in of):.2f}"
 
             rmse = statistics.fmean(r["rmse_cm"] for r in runs)
+            means = " / ".join(f"{p['mean_cm']:+.2f}" for p in split)
+            sorties = " / ".join(str(int(p["sorties"])) for p in split)
             once = all(r.get("exactly_once") for r in runs)
-            lines.append(f"| {source if source != 'as is' else '(nothing: as is)'} | {rmse:.2f} | "
-                         f"{mean('along_sd_cm')} | {mean('height_sd_cm')} | {mean('steer_x_sd_cm')} | "
-                         f"{mean('steer_height_sd_cm')} | {mean('loc_along_cm')} | "
+            table.append(f"| {label} | {rmse:.2f} | {mean('along_sd_cm')} | {mean('height_sd_cm')} | "
+                         f"{mean('steer_along_sd_cm')} | {mean('steer_height_sd_cm')} | {mean('loc_along_cm')} | "
                          f"{mean('loc_normal_cm')} | {mean('loc_height_cm')} | {'yes' if once else 'NO'} "
                          f"({len(runs)} runs) |")
-        lines.append("")
+            parts.append(f"| {label} | {mean('along_sd_cm', split)} | {mean('steering_cm', split)} | "
+                         f"{mean('frames_cm', split)} | {mean('within_cm', split)} | {mean('cross_cm2', split)} | "
+                         f"{means} | {sorties} |")
+        lines += [f"## {wall}", "", *table, "", *parts, ""]
     return "\n".join(lines) + "\n"
 
 
