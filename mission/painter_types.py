@@ -64,14 +64,21 @@ class PainterConfig:
 # vo (:func:`painter_config`): there the wall the tracker's frame expects is centimetres off, and a break-off
 # 10 cm before the expected touch touched the wall 18 times in one run (gamma 0, seed 1: stray marks).
 BEST_PAINTER = {"aim_pad": True, "hold_gain_per_s": 4.5, "abort_cross_track_m": PAD_DIAMETER_M / 2.0}
+# ``best`` on the tracker steers on the fused estimate, whose errors the loop feeds back: the autopilot's estimate
+# in vo lags the truth by ~28 ms (gt: 4 ms) and errs by 1.4-1.7 cm (rough world, flat +10, seed 1), which takes
+# phase margin (the loop already rings at 6 /s: 11.8 cm) and turns a stiffer hold into noise.  Chosen on the four
+# random walls (results/random_walls/random-s7-*.toml, not the tables' walls), best+vo seed 1, mean RMSE (cm):
+# 2.5 /s 4.29, 3.0 /s 3.93, 3.5 /s 3.87, 4.5 /s 4.41 (3.0 and 3.5 within one seed's noise of each other).
+BEST_VO_HOLD_GAIN_PER_S = 3.5
 
 
 def painter_config(estimator: Estimator, localization: Localization, **fields) -> PainterConfig:
     """The painter for an estimator and a localisation: ``best``'s (:data:`BEST_PAINTER`), whose break-off needs
     the touch's distance known to millimetres where the painter steers: ground truth, not vo."""
     best = dict(BEST_PAINTER) if estimator == Estimator.BEST else {}
-    if localization != Localization.GT:
-        best.pop("abort_cross_track_m", None)
+    if best and localization != Localization.GT:
+        best.pop("abort_cross_track_m")
+        best["hold_gain_per_s"] = BEST_VO_HOLD_GAIN_PER_S
     return PainterConfig(**fields, **best)
 
 

@@ -18,7 +18,7 @@ from mission.approach import waiting_point
 from mission.estimator_choice import make_estimator
 from mission.estimators import RigidEstimate
 from mission.painter import PaintMission
-from mission.painter_types import Hold, painter_config
+from mission.painter_types import BEST_PAINTER, BEST_VO_HOLD_GAIN_PER_S, Hold, PainterConfig, painter_config
 from mission.plan import PlannedDot
 from mission.publisher import StatePublisher
 from mission.vehicle_state import VehicleState
@@ -129,6 +129,12 @@ def test_the_break_off_acts_on_every_wall_model_in_gt_only():
     assert painter_config("best", "gt").abort_cross_track_m == PAD_DIAMETER_M / 2
     assert painter_config("best", "vo").abort_cross_track_m is None
     assert painter_config("paper", "gt").abort_cross_track_m is None
+
+
+def test_best_holds_the_approach_line_less_stiffly_on_the_tracker_and_the_paper_keeps_its_own():
+    assert painter_config("best", "gt").hold_gain_per_s == BEST_PAINTER["hold_gain_per_s"]
+    assert painter_config("best", "vo").hold_gain_per_s == BEST_VO_HOLD_GAIN_PER_S
+    assert painter_config("paper", "vo").hold_gain_per_s == PainterConfig().hold_gain_per_s
 
 
 def test_a_registration_dot_is_never_broken_off(session):
