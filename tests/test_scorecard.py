@@ -41,7 +41,8 @@ def test_the_geometry_behind_the_reasons():
 
 def test_the_scored_runs_are_kept_and_a_later_folder_replaces_its_cells(tmp_path):
     """``--render-only --also``: a cell run again later replaces the earlier run of the same row, case and
-    seed; the merged runs are written to ``--keep-runs``, from which the same card is scored again."""
+    seed, in the card and in the paper-layout tables beside it; the merged runs are written to ``--keep-runs``,
+    from which the same card is scored again."""
     def folder(name: str, runs: dict[int, list[dict]]):
         for table, results in runs.items():
             (tmp_path / name / f"table{table}").mkdir(parents=True)
@@ -55,6 +56,8 @@ def test_the_scored_runs_are_kept_and_a_later_folder_replaces_its_cells(tmp_path
                     "--golden", "committed"])
     merged = json.loads((kept / "table1" / "results.json").read_text())
     assert sorted((r["case"], r["rmse_cm"]) for r in merged) == [("none+gt", 4.5), ("paper+gt", 5.0)]
+    table1 = (tmp_path / "table1.md").read_text()  # the same merged runs, as the paper lays Table 1 out
+    assert "4.50" in table1 and "4.00" not in table1 and "5.00" in table1
     again = tmp_path / "again.md"
     scorecard.main(["--render-only", "--out", str(kept), "--keep-runs", str(kept), "--result", str(again),
                     "--golden", "committed"])

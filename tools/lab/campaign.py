@@ -206,9 +206,12 @@ def provenance_line(results: list[dict], behaviour: str) -> str:
     records = [r.get("provenance") or {} for r in results]
     commits = sorted({p.get("commit", "unknown")[:12] + (" (dirty)" if p.get("dirty") else "") for p in records})
     counts = sorted(set(collections.Counter((r["row"], r["case"]) for r in results).values()))
-    same = sum(r.get("behaviour") == behaviour for r in results)
+    by_behaviour = collections.Counter(r.get("behaviour") for r in results)
+    same = by_behaviour.pop(behaviour, 0)
     code = (f"{'all' if same == len(results) else f'{same} of the {len(results)}'} of the behaviour "
-            f"{behaviour[:12]} of the code that tabulated them")
+            f"{behaviour[:12]} of the code that tabulated them"
+            + "".join(f", {n} of {(b or 'no recorded behaviour')[:12]}" for b, n in sorted(
+                by_behaviour.items(), key=lambda item: -item[1])))
     return (f"Runs: {len(results)}, made at commit {', '.join(commits) or 'n/a'} ({code}); runs per cell: "
             f"{'/'.join(map(str, counts)) or 'n/a'}; seeds {_values(results, 'seed')}.")
 

@@ -38,8 +38,8 @@ FIRST_INSTANCE = 400  # tried upwards on this host (tools.lab.instances): clear 
 THREE_DOTS = ((0.5, 1.2), (-0.5, 1.0), (0.0, 1.5))
 ACROSS_THREE_SEGMENTS = ((-1.3, 1.2), (-0.4, 1.0), (0.4, 1.5), (1.3, 1.2))
 # what a moved fingerprint makes stale: every result flown by the own autopilot (results/README.md)
-FLOWN_RESULTS = ("results/scorecard.md and scorecard_runs/ (python -m tools.lab.scorecard)",
-                 "results/table1.md, table2.md (python -m tools.lab.campaign --table 1|2 --seeds 1 2 3)",
+FLOWN_RESULTS = ("results/scorecard.md, table1.md, table2.md and scorecard_runs/ (python -m tools.lab.scorecard; "
+                 "only the cases whose golden runs moved: tools.lab.campaign --cases CASE, then --render-only --also)",
                  "results/table2_fresco.md, random_walls.md, calibration.md, tracker_calibration.md (their headers)")
 
 

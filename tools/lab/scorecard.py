@@ -5,7 +5,9 @@ same code are reused) and writes ``results/scorecard.md``: for each paper cell o
 ratio, ✓ when within ×1.5 either way, and for every ✗ the reason in one line, computed where a
 computation explains it (the geometry of the paper's flat-wall bias, of an unestimated drawing).
 The ``best`` cases stand beside each row, with the floor of ``best+vo``: the tracker's in-plane
-error at the contacts, which no contact observes.
+error at the contacts, which no contact observes.  Beside it, ``table1.md`` and ``table2.md``: the same runs laid
+out as the paper's tables (:func:`tools.lab.campaign.render`), so that a case flown again at a later commit
+(``--also``) reaches both at once.
 """
 from __future__ import annotations
 
@@ -38,6 +40,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     p.add_argument("--out", default="runs/scorecard")
     p.add_argument("--result", default="results/scorecard.md")
+    p.add_argument("--tables", metavar="DIR",
+                   help="where table1.md and table2.md, the same runs as the paper lays its tables out, go "
+                        "(default: beside --result)")
     p.add_argument("--render-only", action="store_true",
                    help="run nothing: score the results.json the two campaigns left in --out (whatever commit made them)")
     p.add_argument("--also", nargs="*", default=[], metavar="DIR",
@@ -186,6 +191,13 @@ def render(results: dict[int, list[dict]], behaviour: str) -> str:
     return "\n".join(head + lines + tail) + "\n"
 
 
+def paper_layout(table: int, runs: list[dict], seeds: list[int], behaviour: str) -> str:
+    """A table's runs as the paper lays it out: every case's mean ± std per row beside the paper's numbers."""
+    args = campaign.parse_args(["--table", str(table), "--seeds", *map(str, seeds)])
+    rows = campaign.table_rows(table, list(published.TABLE_1), None, [])
+    return campaign.render(args, rows, runs, behaviour)
+
+
 def run_key(result: dict) -> tuple[str, str, int]:
     """What a run is a sample of: (row, case, seed); a later run of the same key replaces it."""
     return result["row"], result["case"], result["seed"]
@@ -239,9 +251,14 @@ def main(argv: list[str] | None = None) -> int:
             results[table] = [r for r in results[table] if run_key(r) not in keys] + newer
             sources.update({key: path.parent for key in keys})
         keep(table, results[table], sources, Path(args.keep_runs) / f"table{table}")
-    md = render(results, golden.behaviour_by(args.golden))
+    behaviour = golden.behaviour_by(args.golden)
+    md = render(results, behaviour)
     Path(args.result).parent.mkdir(parents=True, exist_ok=True)
     Path(args.result).write_text(md)
+    tables = Path(args.tables) if args.tables else Path(args.result).parent
+    tables.mkdir(parents=True, exist_ok=True)
+    for table, runs in results.items():
+        (tables / f"table{table}.md").write_text(paper_layout(table, runs, args.seeds, behaviour))
     print(md)
     return max(codes, default=0)
 
