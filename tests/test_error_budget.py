@@ -12,21 +12,25 @@ from tools.lab import error_budget
 
 
 def test_each_budget_scenario_switches_off_its_source_and_nothing_else(tmp_path):
+    """Off in turn: only that source's knobs at their off values; all off: every one; alone: every one but its."""
     files = error_budget.scenario_files(tmp_path)
-    assert len(files) == len(error_budget.WALLS) * (len(error_budget.SOURCES) + 1)
-    for (wall, source), path in files.items():
+    sources_on = [s for s, off in error_budget.SOURCES.items() if off]
+    assert len(files) == len(error_budget.WALLS) * (len(error_budget.SOURCES) + 1 + len(sources_on))
+    every_key = {(s, k) for o in error_budget.SOURCES.values() for s, v in o.items() for k in v}
+    for (wall, row), path in files.items():
         base, flown = asdict(load_scenario(error_budget.WALLS[wall])), asdict(load_scenario(str(path)))
-        off = error_budget.SOURCES.get(source)
         changed = {(section, key) for section in base if isinstance(base[section], dict)
                    for key in base[section] if base[section][key] != flown[section][key]}
-        if off is None:  # all of them
-            off = {s: v for o in error_budget.SOURCES.values() for s, v in o.items()}
-            expected = {(s, k) for o in error_budget.SOURCES.values() for s, v in o.items() for k in v}
+        if row in error_budget.SOURCES:
+            off = {(s, k) for s, v in error_budget.SOURCES[row].items() for k in v}
+        elif row == error_budget.ALL_OFF:
+            off = every_key
         else:
-            expected = {(s, k) for s, v in off.items() for k in v}
-        assert changed <= expected, (wall, source, changed - expected)
-        for section, values in off.items():
-            assert all(flown[section][key] == value for key, value in values.items()), (wall, source)
+            source = next(s for s in sources_on if error_budget.alone(s) == row)
+            off = every_key - {(s, k) for s, v in error_budget.SOURCES[source].items() for k in v}
+        assert changed <= off, (wall, row, changed - off)
+        values = {(s, k): v for o in error_budget.SOURCES.values() for s, d in o.items() for k, v in d.items()}
+        assert all(flown[s][k] == values[(s, k)] for s, k in off), (wall, row)
 
 
 def _run_folder(path, gamma_deg, contacts, sorties, hits_x):

@@ -11,6 +11,9 @@ height (``localizer.csv``), and the painter's steering error: each touch against
 saw both (``journal.jsonl``).  A source whose removal lowers the spread along the wall by much is a large term; a
 steering error that follows the spread says the dots go astray between the estimate and the touch.
 
+Each source alone (every other one off) is a row too (``--rows alone``); ``--walls`` and ``--rows`` fly a part, the
+table shows every row flown so far in ``--out`` under the code's behaviour.
+
 What it cannot say: the terms do not add (they interact through the estimator), so "off in turn" ranks them;
 it does not apportion the error exactly.
 """
@@ -55,23 +58,37 @@ def slug(text: str) -> str:
     return text.replace(" ", "-").replace("+", "p")
 
 
+def alone(source: str) -> str:
+    """The row of ``source`` on alone: every other source off."""
+    return f"{source} alone"
+
+
 def scenario_files(folder: Path) -> dict[tuple[str, str], Path]:
-    """One resolved scenario file per (wall, source off), and all off: {(wall, source): path}."""
+    """One resolved scenario file per (wall, source off), all off, and (wall, source alone):
+    {(wall, row): path}."""
     folder.mkdir(parents=True, exist_ok=True)
     files = {}
-    everything = {}
+    everything: dict[str, dict] = {}
     for off in SOURCES.values():
         for section, values in off.items():
             everything.setdefault(section, {}).update(values)
     for wall, base in WALLS.items():
-        for source, off in (*SOURCES.items(), (ALL_OFF, everything)):
+        rows = [*SOURCES.items(), (ALL_OFF, everything)]
+        rows += [(alone(source), _all_but(everything, on)) for source, on in SOURCES.items() if on]
+        for row, off in rows:
             scenario = load_scenario(base)
             for section, values in off.items():
                 scenario = scenario.overridden(section, **values)
-            path = folder / f"{slug(wall)}--{slug(source)}.toml"
+            path = folder / f"{slug(wall)}--{slug(row)}.toml"
             path.write_text(scenario_toml(scenario))
-            files[(wall, source)] = path
+            files[(wall, row)] = path
     return files
+
+
+def _all_but(everything: dict[str, dict], on: dict[str, dict]) -> dict[str, dict]:
+    """Every source's switch-off values except those of ``on`` (which keep the scenario's own)."""
+    return {section: {k: v for k, v in values.items() if k not in on.get(section, {})}
+            for section, values in everything.items()}
 
 
 def run_errors(run_dir: Path) -> dict[str, float]:
@@ -161,8 +178,12 @@ def render(out: Path, files: dict[tuple[str, str], Path], seeds: list[int], comm
                  "|---|---|---|---|---|---|---|---|---|---|"]
         parts = ["| switched off | along the wall (sd) | steering | sorties' frames | within sorties | cross (cm²) | "
                  "mean along | sorties |", "|---|---|---|---|---|---|---|---|"]
-        for source in (*SOURCES, ALL_OFF):
+        alone_rows = [alone(source) for source, on in SOURCES.items() if on]
+        for source in (*SOURCES, ALL_OFF, *alone_rows):
             label = source if source != "as is" else "(nothing: as is)"
+            if source == alone_rows[0]:
+                table += ["", "Each source alone (every other one off):", "", *table[:2]]
+                parts += ["", "Each source alone:", "", *parts[:2]]
             runs = by_row.get(files[(wall, source)].stem, [])
             if not runs:
                 table.append(f"| {label} | not flown |||||||||")
@@ -200,16 +221,24 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--result", default=str(REPO / "results" / "error_budget.md"))
     p.add_argument("--render-only", action="store_true", help="fly nothing: tabulate what --out holds")
     p.add_argument("--drawing", help="drawing CSV for every run (default: the 140-dot house)")
+    p.add_argument("--walls", nargs="+", choices=list(WALLS), default=list(WALLS), help="the walls to fly")
+    p.add_argument("--rows", choices=["in-turn", "alone", "all"], default="all",
+                   help="fly the rows with one source off in turn (and all off), those with one source alone, or both")
     golden.add_golden_argument(p)
     args = p.parse_args(argv)
     out = Path(args.out)
     files = scenario_files(out / "scenarios")
-    argv_campaign = ["--scenarios", *map(str, files.values()), "--cases", CASE, "--seeds", *map(str, args.seeds),
-                     "--jobs", str(args.jobs), "--out", str(out), "--no-plots", "--golden", args.golden,
-                     *(["--drawing", args.drawing] if args.drawing else [])]
-    code = campaign.main([*argv_campaign, *(["--render-only"] if args.render_only else [])])
-    if code != 0:
-        return code
+    flown = [path for (wall, row), path in files.items() if wall in args.walls
+             and (row.endswith(" alone") if args.rows == "alone" else not row.endswith(" alone") or args.rows == "all")]
+
+    def run_campaign(paths: list[Path], *extra: str) -> int:
+        return campaign.main(["--scenarios", *map(str, paths), "--cases", CASE, "--seeds", *map(str, args.seeds),
+                              "--jobs", str(args.jobs), "--out", str(out), "--no-plots", "--golden", args.golden,
+                              *(["--drawing", args.drawing] if args.drawing else []), *extra])
+
+    if not args.render_only and run_campaign(flown) != 0:
+        return 1
+    run_campaign(list(files.values()), "--render-only")  # results.json of every row flown so far
     command = "python -m tools.lab.error_budget " + " ".join(argv if argv is not None else sys.argv[1:])
     Path(args.result).write_text(render(out, files, args.seeds, command.strip()))
     print(args.result)
