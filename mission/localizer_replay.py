@@ -1,0 +1,121 @@
+"""``python -m mission.localizer_replay RUN_DIR``: a vo run's messages fed again through the mission's localiser,
+with the attitude it rotates the IMU by taken from the autopilot (as the mission does) or from the tracker.
+
+The run's ``flight.tlog`` holds what the mission computer heard: HIGHRES_IMU and ATTITUDE_QUATERNION from the
+autopilot, ODOMETRY from the tracker (compid 197).  Replayed offline through :class:`OnboardLocalization` the
+estimate is the run's own (same messages, same filter); the truth in the sortie's frame is ``flight.csv``'s,
+interpolated to each estimate's time.  ``--attitude tracker``: the tracker's attitude at its image's time, carried
+to the IMU sample's time by the gyro (what a visual-inertial tracker gives; the tracker model has no roll or pitch
+error, so this is the best an attitude can do, not a sensor).  Prints the estimate's RMS error per axis of R_rho
+and the range of its map scale.
+
+What it cannot say: the replay is open loop (the vehicle flew on the original estimate), so it measures the
+localiser's error, not what the dots would have been.
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import enum
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink
+
+from dotpaint import frames
+from dotpaint.flight_log import read_flight_log
+from mission.onboard_localization import OnboardLocalization
+from mission.vehicle_state import VehicleState
+
+GYRO_HISTORY_S = 0.5  # the tracker's latency (0.1 s) and more
+SAMPLE_EVERY_S = 0.1
+
+
+class AttitudeSource(enum.Enum):
+    AUTOPILOT = "autopilot"
+    TRACKER = "tracker"
+
+
+@dataclass(frozen=True)
+class ReplayError:
+    rms_cm: tuple[float, float, float]  # x, y, z of R_rho, airborne
+    mean_cm: tuple[float, float, float]
+    scale_range: tuple[float, float]
+
+
+def _rotation_of(rate_dt: np.ndarray) -> np.ndarray:
+    angle = float(np.linalg.norm(rate_dt))
+    if angle < 1e-12:
+        return np.eye(3)
+    k = np.array([[0.0, -rate_dt[2], rate_dt[1]], [rate_dt[2], 0.0, -rate_dt[0]], [-rate_dt[1], rate_dt[0], 0.0]]) / angle
+    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * k @ k
+
+
+def replay(run_dir: Path, attitude: AttitudeSource) -> ReplayError:
+    log = mavutil.mavlink_connection(str(run_dir / "flight.tlog"), dialect="common")
+    onboard, vehicle = OnboardLocalization(), VehicleState()
+    gyro: collections.deque = collections.deque()  # (time_s, dt_s, rate FRD)
+    tracker_r, tracker_time_s = None, -1.0
+    last_imu_us, previous_s = -1, None
+    estimates = []  # (time_s, position R_rho, scale)
+    while (msg := log.recv_match(type=["HIGHRES_IMU", "ATTITUDE_QUATERNION", "ODOMETRY"])) is not None:
+        kind = msg.get_type()
+        if kind == "ODOMETRY":
+            if msg.get_srcComponent() == mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY:
+                onboard.tracker(msg)
+                tracker_r, tracker_time_s = frames.quat_wxyz_to_rotmat(tuple(msg.q)), msg.time_usec * 1e-6
+            continue
+        if msg.get_srcComponent() != 1 or kind == "HIGHRES_IMU" and msg.time_usec <= last_imu_us:
+            continue
+        if kind == "ATTITUDE_QUATERNION" and attitude == AttitudeSource.TRACKER and tracker_r is not None:
+            continue
+        vehicle.update(msg)
+        if kind != "HIGHRES_IMU":
+            continue
+        last_imu_us, time_s = msg.time_usec, msg.time_usec * 1e-6
+        if previous_s is not None:
+            gyro.append((time_s, time_s - previous_s, np.array([msg.xgyro, msg.ygyro, msg.zgyro])))
+        previous_s = time_s
+        while gyro and gyro[0][0] < time_s - GYRO_HISTORY_S:
+            gyro.popleft()
+        if attitude == AttitudeSource.TRACKER and tracker_r is not None:
+            r = tracker_r
+            for sample_s, dt_s, rate in gyro:
+                if sample_s > tracker_time_s:
+                    r = r @ _rotation_of(rate * dt_s)
+            vehicle.update(mavlink.MAVLink_attitude_quaternion_message(0, *frames.rotmat_to_quat_wxyz(r), 0.0, 0.0, 0.0,
+                                                                        [0.0] * 4))
+        onboard.imu(msg, vehicle)
+        loc = onboard.localizer
+        if loc.reset_counter is not None and (not estimates or time_s - estimates[-1][0] >= SAMPLE_EVERY_S):
+            estimates.append((time_s, frames.ned_to_rho(loc.position_ned), loc.scale))
+    truth = read_flight_log(run_dir / "flight.csv")
+    times = np.array([e[0] for e in estimates])
+    airborne = np.interp(times, truth["time_s"], truth["z_w_m"]) > 0.3
+    true_rho = np.column_stack([np.interp(times, truth["time_s"], truth[f"{a}_rho_m"]) for a in "xyz"])
+    error_cm = 100.0 * (np.array([e[1] for e in estimates]) - true_rho)[airborne]
+    scales = [e[2] for e in estimates]
+    return ReplayError(tuple(np.sqrt((error_cm ** 2).mean(axis=0)).round(2)), tuple(error_cm.mean(axis=0).round(2)),
+                       (min(scales), max(scales)))
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m mission.localizer_replay", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("run_dir", type=Path, help="a vo run's folder (flight.tlog, flight.csv)")
+    p.add_argument("--attitude", choices=[a.value for a in AttitudeSource], nargs="+",
+                   default=[a.value for a in AttitudeSource])
+    args = p.parse_args(argv)
+    for name in args.attitude:
+        e = replay(args.run_dir, AttitudeSource(name))
+        print(f"{args.run_dir.name} attitude {name}: RMS x {e.rms_cm[0]:.2f} y {e.rms_cm[1]:.2f} z {e.rms_cm[2]:.2f} cm, "
+              f"mean {e.mean_cm[0]:+.2f} {e.mean_cm[1]:+.2f} {e.mean_cm[2]:+.2f} cm, scale "
+              f"{e.scale_range[0]:.4f}..{e.scale_range[1]:.4f}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
