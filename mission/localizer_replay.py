@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import collections
 import enum
+import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -54,10 +55,14 @@ def _rotation_of(rate_dt: np.ndarray) -> np.ndarray:
     return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * k @ k
 
 
-def replay(run_dir: Path, attitude: AttitudeSource) -> ReplayError:
+def replay(run_dir: Path, attitude: AttitudeSource, tilt_noise_rad: float = 0.0, seed: int = 1) -> ReplayError:
+    """``tilt_noise_rad``: white roll and pitch error (1 sigma) added to each tracker attitude, drawn from ``seed``:
+    what an attitude of that quality would give."""
+    rng = np.random.default_rng(seed)
     log = mavutil.mavlink_connection(str(run_dir / "flight.tlog"), dialect="common")
     onboard, vehicle = OnboardLocalization(), VehicleState()
     gyro: collections.deque = collections.deque()  # (time_s, dt_s, rate FRD)
+    carried = None  # the tracker's attitude carried to the last IMU sample by the gyro
     tracker_r, tracker_time_s = None, -1.0
     last_imu_us, previous_s = -1, None
     estimates = []  # (time_s, position R_rho, scale)
@@ -66,7 +71,9 @@ def replay(run_dir: Path, attitude: AttitudeSource) -> ReplayError:
         if kind == "ODOMETRY":
             if msg.get_srcComponent() == mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY:
                 onboard.tracker(msg)
-                tracker_r, tracker_time_s = frames.quat_wxyz_to_rotmat(tuple(msg.q)), msg.time_usec * 1e-6
+                tilt = np.append(rng.normal(0.0, tilt_noise_rad, 2), 0.0) if tilt_noise_rad > 0 else np.zeros(3)
+                tracker_r = frames.quat_wxyz_to_rotmat(tuple(msg.q)) @ _rotation_of(tilt)
+                tracker_time_s, carried = msg.time_usec * 1e-6, None
             continue
         if msg.get_srcComponent() != 1 or kind == "HIGHRES_IMU" and msg.time_usec <= last_imu_us:
             continue
@@ -82,12 +89,15 @@ def replay(run_dir: Path, attitude: AttitudeSource) -> ReplayError:
         while gyro and gyro[0][0] < time_s - GYRO_HISTORY_S:
             gyro.popleft()
         if attitude == AttitudeSource.TRACKER and tracker_r is not None:
-            r = tracker_r
-            for sample_s, dt_s, rate in gyro:
-                if sample_s > tracker_time_s:
-                    r = r @ _rotation_of(rate * dt_s)
-            vehicle.update(mavlink.MAVLink_attitude_quaternion_message(0, *frames.rotmat_to_quat_wxyz(r), 0.0, 0.0, 0.0,
-                                                                        [0.0] * 4))
+            if carried is None:  # a new tracker attitude: carried over the samples since its image
+                carried = tracker_r
+                for sample_s, dt_s, rate in gyro:
+                    if sample_s > tracker_time_s:
+                        carried = carried @ _rotation_of(rate * dt_s)
+            elif gyro:
+                carried = carried @ _rotation_of(gyro[-1][2] * gyro[-1][1])
+            vehicle.update(mavlink.MAVLink_attitude_quaternion_message(0, *frames.rotmat_to_quat_wxyz(carried), 0.0,
+                                                                        0.0, 0.0, [0.0] * 4))
         onboard.imu(msg, vehicle)
         loc = onboard.localizer
         if loc.reset_counter is not None and (not estimates or time_s - estimates[-1][0] >= SAMPLE_EVERY_S):
@@ -108,10 +118,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("run_dir", type=Path, help="a vo run's folder (flight.tlog, flight.csv)")
     p.add_argument("--attitude", choices=[a.value for a in AttitudeSource], nargs="+",
                    default=[a.value for a in AttitudeSource])
+    p.add_argument("--tilt-noise-deg", type=float, default=0.0,
+                   help="white roll and pitch error on each tracker attitude (1 sigma, seeded by --seed)")
+    p.add_argument("--seed", type=int, default=1)
     args = p.parse_args(argv)
     for name in args.attitude:
-        e = replay(args.run_dir, AttitudeSource(name))
-        print(f"{args.run_dir.name} attitude {name}: RMS x {e.rms_cm[0]:.2f} y {e.rms_cm[1]:.2f} z {e.rms_cm[2]:.2f} cm, "
+        e = replay(args.run_dir, AttitudeSource(name), math.radians(args.tilt_noise_deg), args.seed)
+        print(f"{args.run_dir.name} attitude {name} (tilt noise {args.tilt_noise_deg} deg): RMS x {e.rms_cm[0]:.2f} y {e.rms_cm[1]:.2f} z {e.rms_cm[2]:.2f} cm, "
               f"mean {e.mean_cm[0]:+.2f} {e.mean_cm[1]:+.2f} {e.mean_cm[2]:+.2f} cm, scale "
               f"{e.scale_range[0]:.4f}..{e.scale_range[1]:.4f}", flush=True)
     return 0
