@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
+from scipy.spatial.transform import Rotation
 
 from dotpaint import frames
 from dotpaint.flight_log import read_flight_log
@@ -48,11 +49,8 @@ class ReplayError:
 
 
 def _rotation_of(rate_dt: np.ndarray) -> np.ndarray:
-    angle = float(np.linalg.norm(rate_dt))
-    if angle < 1e-12:
-        return np.eye(3)
-    k = np.array([[0.0, -rate_dt[2], rate_dt[1]], [rate_dt[2], 0.0, -rate_dt[0]], [-rate_dt[1], rate_dt[0], 0.0]]) / angle
-    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * k @ k
+    """The rotation of a body turning by the vector ``rate_dt`` (rad)."""
+    return Rotation.from_rotvec(rate_dt).as_matrix()
 
 
 def replay(run_dir: Path, attitude: AttitudeSource, tilt_noise_rad: float = 0.0, seed: int = 1) -> ReplayError:
