@@ -228,8 +228,8 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     out = Path(args.out)
     files = scenario_files(out / "scenarios")
-    flown = [path for (wall, row), path in files.items() if wall in args.walls
-             and (row.endswith(" alone") if args.rows == "alone" else not row.endswith(" alone") or args.rows == "all")]
+    flown = [path for (wall, row), path in files.items()
+             if wall in args.walls and args.rows in ("all", "alone" if row.endswith(" alone") else "in-turn")]
 
     def run_campaign(paths: list[Path], *extra: str) -> int:
         return campaign.main(["--scenarios", *map(str, paths), "--cases", CASE, "--seeds", *map(str, args.seeds),
