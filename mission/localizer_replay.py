@@ -81,11 +81,12 @@ def replay(run_dir: Path, attitude: AttitudeSource, tilt_noise_rad: float = 0.0,
         if kind != "HIGHRES_IMU":
             continue
         last_imu_us, time_s = msg.time_usec, msg.time_usec * 1e-6
-        if previous_s is not None:
-            gyro.append((time_s, time_s - previous_s, np.array([msg.xgyro, msg.ygyro, msg.zgyro])))
+        if attitude == AttitudeSource.TRACKER:  # the gyro carries the tracker's attitude; the autopilot's needs none
+            if previous_s is not None:
+                gyro.append((time_s, time_s - previous_s, np.array([msg.xgyro, msg.ygyro, msg.zgyro])))
+            while gyro and gyro[0][0] < time_s - GYRO_HISTORY_S:
+                gyro.popleft()
         previous_s = time_s
-        while gyro and gyro[0][0] < time_s - GYRO_HISTORY_S:
-            gyro.popleft()
         if attitude == AttitudeSource.TRACKER and tracker_r is not None:
             if carried is None:  # a new tracker attitude: carried over the samples since its image
                 carried = tracker_r

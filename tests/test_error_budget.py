@@ -42,6 +42,8 @@ def _run_folder(path, gamma_deg, contacts, sorties, hits_x):
     journal.write_plan(dots, [None] * len(dots))
     for dot, contact, sortie in zip(dots, contacts, sorties):
         journal.write_dot(replace(dot, painted=True, contact_rho=contact, contact_time_s=1.0, sortie=sortie))
+    (path / "localizer.csv").write_text("index,contact_time_s,err_along_wall_m,err_normal_m,err_vertical_m\n"
+                                        + "".join(f"{d.index},1.0,0.001,0.0,0.0\n" for d in dots))
     (path / "dots.csv").write_text("index,kind,ref_x_m,ref_y_m,ref_z_m,hit_x_m,hit_y_m,hit_z_m,painted\n" + "".join(
         f"{d.index},{d.kind},{d.ref_w[0]},0,{d.ref_w[2]},{d.ref_w[0] + hit},0,{d.ref_w[2]},1\n"
         for d, hit in zip(dots, hits_x)))
@@ -69,7 +71,7 @@ def test_the_along_wall_spread_splits_into_steering_sortie_frames_and_the_rest_i
     hits = [0.0] + [s + f + w for s, f, w in zip(steer_x, [0.01, 0.01, -0.01, -0.01], [0.005, -0.005, -0.005, 0.005])]
     contacts = [[0.0, 1.1, 1.0]] + [[0.5 * i + s, 1.1, 1.2] for i, s in enumerate(steer_x)]
     _run_folder(tmp_path, 0.0, contacts, (1, 1, 1, 2, 2), hits)
-    parts = error_budget.along_wall_parts_cm(tmp_path)
+    parts = error_budget.run_errors(tmp_path)
     assert parts["steering_cm"] == pytest.approx(1.0)
     assert parts["frames_cm"] == pytest.approx(1.0)
     assert parts["within_cm"] == pytest.approx(0.5)

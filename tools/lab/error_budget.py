@@ -92,22 +92,24 @@ def _all_but(everything: dict[str, dict], on: dict[str, dict]) -> dict[str, dict
 
 
 def run_errors(run_dir: Path) -> dict[str, float]:
-    """A run's painted-dot spread along the wall and in height (drawing dots, cm, 1 sigma) and its localiser's RMS
-    error at the contacts along the wall, normal to it and in height (cm)."""
-    dots = [r for r in csv.DictReader(open(run_dir / "dots.csv")) if r["kind"] == "drawing" and r["painted"] == "1"]
+    """A run's painted-dot spread along the wall and in height (drawing dots, cm, 1 sigma), the painter's steering
+    error (:func:`steering_errors_cm`), its localiser's RMS error at the contacts along the wall, normal to it and in
+    height (cm), and the along-wall spread in parts (:func:`_along_wall_parts_cm`); each file read once."""
+    rows = {int(r["index"]): r for r in csv.DictReader(open(run_dir / "dots.csv"))}
+    dots = [r for r in rows.values() if r["kind"] == "drawing" and r["painted"] == "1"]
     along = [100 * (float(r["hit_x_m"]) - float(r["ref_x_m"])) for r in dots]
     height = [100 * (float(r["hit_z_m"]) - float(r["ref_z_m"])) for r in dots]
     contacts = list(csv.DictReader(open(run_dir / "localizer.csv")))
-    steering = steering_errors_cm(run_dir)
+    steering = _steering(run_dir)
 
     def rms(key: str) -> float:
         return 100 * math.sqrt(statistics.fmean(float(r[key]) ** 2 for r in contacts))
 
     return {"along_sd_cm": statistics.pstdev(along), "height_sd_cm": statistics.pstdev(height),
-            "steer_along_sd_cm": statistics.pstdev(x for x, _ in steering),
-            "steer_height_sd_cm": statistics.pstdev(z for _, z in steering),
+            "steer_along_sd_cm": statistics.pstdev(x for _, x, _ in steering),
+            "steer_height_sd_cm": statistics.pstdev(z for _, _, z in steering),
             "loc_along_cm": rms("err_along_wall_m"), "loc_normal_cm": rms("err_normal_m"),
-            "loc_height_cm": rms("err_vertical_m")}
+            "loc_height_cm": rms("err_vertical_m"), **_along_wall_parts_cm(rows, steering)}
 
 
 def steering_errors_cm(run_dir: Path) -> list[tuple[float, float]]:
@@ -130,22 +132,21 @@ def _steering(run_dir: Path) -> list[tuple[dict, float, float]]:
     return out
 
 
-def along_wall_parts_cm(run_dir: Path) -> dict[str, float]:
-    """The along-wall error of a run's drawing dots (painted minus desired, cm) split into the painter's steering
-    (as in :func:`steering_errors_cm`) and the rest, the mission computer's error of where the pad was; the rest
-    into its mean in each sortie about the run's mean (the sortie's frame: the crew's placement, the first
-    contacts' registration) and its scatter within a sortie (the localiser).  ``mean`` is the run's mean along-wall
-    error, which the RMSE counts and the spread does not.  By construction along_sd**2 = steering**2 + frames**2 +
-    within**2 + cross, cross the steering's covariance with the rest, twice (cm**2)."""
-    rows = {int(r["index"]): r for r in csv.DictReader(open(run_dir / "dots.csv"))}
-    steering = _steering(run_dir)
+def _along_wall_parts_cm(rows: dict[int, dict], steering: list[tuple[dict, float, float]]) -> dict[str, float]:
+    """The along-wall error of a run's drawing dots (painted minus desired, cm; ``rows``: dots.csv by index) split
+    into the painter's steering (``steering``: :func:`_steering`) and the rest, the mission computer's error of where
+    the pad was; the rest into its mean in each sortie about the run's mean (the sortie's frame: the crew's
+    placement, the first contacts' registration) and its scatter within a sortie (the localiser).  ``mean`` is the
+    run's mean along-wall error, which the RMSE counts and the spread does not.  By construction the spread of
+    those dots, squared, is steering**2 + frames**2 + within**2 + cross, cross the steering's covariance with the
+    rest, twice (cm**2)."""
     true = np.array([100 * (float(rows[d["index"]]["hit_x_m"]) - float(rows[d["index"]]["ref_x_m"]))
                      for d, _, _ in steering])
     steer = np.array([along for _, along, _ in steering])
     sortie = np.array([d["sortie"] for d, _, _ in steering])
     rest = true - steer
     sortie_mean = np.array([rest[sortie == s].mean() for s in sortie])
-    return {"along_sd_cm": float(true.std()), "steering_cm": float(steer.std()),
+    return {"steering_cm": float(steer.std()),
             "frames_cm": float(np.sqrt(np.mean((sortie_mean - rest.mean()) ** 2))),
             "within_cm": float((rest - sortie_mean).std()),
             "cross_cm2": float(2 * np.mean((steer - steer.mean()) * (rest - rest.mean()))),
@@ -192,21 +193,20 @@ def render(out: Path, files: dict[tuple[str, str], Path], seeds: list[int], comm
             folders = [out / campaign.run_name(campaign.Row(r["row"], r["row"], (), None), CASE, r["seed"])
                        for r in runs]
             errors = [run_errors(f) for f in folders]
-            split = [along_wall_parts_cm(f) for f in folders]
 
-            def mean(key: str, of: list[dict] = errors) -> str:
-                return f"{statistics.fmean(e[key] for e in of):.2f}"
+            def mean(key: str) -> str:
+                return f"{statistics.fmean(e[key] for e in errors):.2f}"
 
             rmse = statistics.fmean(r["rmse_cm"] for r in runs)
-            means = " / ".join(f"{p['mean_cm']:+.2f}" for p in split)
-            sorties = " / ".join(str(int(p["sorties"])) for p in split)
+            means = " / ".join(f"{e['mean_cm']:+.2f}" for e in errors)
+            sorties = " / ".join(str(int(e["sorties"])) for e in errors)
             once = all(r.get("exactly_once") for r in runs)
             table.append(f"| {label} | {rmse:.2f} | {mean('along_sd_cm')} | {mean('height_sd_cm')} | "
                          f"{mean('steer_along_sd_cm')} | {mean('steer_height_sd_cm')} | {mean('loc_along_cm')} | "
                          f"{mean('loc_normal_cm')} | {mean('loc_height_cm')} | {'yes' if once else 'NO'} "
                          f"({len(runs)} runs) |")
-            parts.append(f"| {label} | {mean('along_sd_cm', split)} | {mean('steering_cm', split)} | "
-                         f"{mean('frames_cm', split)} | {mean('within_cm', split)} | {mean('cross_cm2', split)} | "
+            parts.append(f"| {label} | {mean('along_sd_cm')} | {mean('steering_cm')} | "
+                         f"{mean('frames_cm')} | {mean('within_cm')} | {mean('cross_cm2')} | "
                          f"{means} | {sorties} |")
         lines += [f"## {wall}", "", *table, "", *parts, ""]
     return "\n".join(lines) + "\n"
