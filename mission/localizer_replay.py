@@ -6,8 +6,9 @@ autopilot, ODOMETRY from the tracker (compid 197).  Replayed offline through :cl
 estimate is the run's own (same messages, same filter); the truth in the sortie's frame is ``flight.csv``'s,
 interpolated to each estimate's time.  ``--attitude tracker``: the tracker's attitude at its image's time, carried
 to the IMU sample's time by the gyro (what a visual-inertial tracker gives; the tracker model has no roll or pitch
-error, so this is the best an attitude can do, not a sensor).  Prints the estimate's RMS error per axis of R_rho
-and the range of its map scale.
+error, so this is the best an attitude can do, not a sensor).  ``--estimator``: whose localiser (default: the run's;
+``best``'s estimates the attitude's tilt error, the paper's takes it as is).  Prints the estimate's RMS error per
+axis of R_rho and the range of its map scale.
 
 What it cannot say: the replay is open loop (the vehicle flew on the original estimate), so it measures the
 localiser's error, not what the dots would have been.
@@ -17,6 +18,7 @@ from __future__ import annotations
 import argparse
 import collections
 import enum
+import json
 import math
 import sys
 from dataclasses import dataclass
@@ -28,7 +30,9 @@ from pymavlink.dialects.v20 import common as mavlink
 from scipy.spatial.transform import Rotation
 
 from dotpaint import frames
+from dotpaint.choices import Estimator
 from dotpaint.flight_log import read_flight_log
+from mission.localizer import LocalizerParams, localizer_params
 from mission.onboard_localization import OnboardLocalization
 from mission.vehicle_state import VehicleState
 
@@ -53,12 +57,13 @@ def _rotation_of(rate_dt: np.ndarray) -> np.ndarray:
     return Rotation.from_rotvec(rate_dt).as_matrix()
 
 
-def replay(run_dir: Path, attitude: AttitudeSource, tilt_noise_rad: float = 0.0, seed: int = 1) -> ReplayError:
+def replay(run_dir: Path, attitude: AttitudeSource, tilt_noise_rad: float = 0.0, seed: int = 1,
+           params: LocalizerParams | None = None) -> ReplayError:
     """``tilt_noise_rad``: white roll and pitch error (1 sigma) added to each tracker attitude, drawn from ``seed``:
-    what an attitude of that quality would give."""
+    what an attitude of that quality would give.  ``params``: the localiser's (default: the paper's)."""
     rng = np.random.default_rng(seed)
     log = mavutil.mavlink_connection(str(run_dir / "flight.tlog"), dialect="common")
-    onboard, vehicle = OnboardLocalization(), VehicleState()
+    onboard, vehicle = OnboardLocalization(params), VehicleState()
     gyro: collections.deque = collections.deque()  # (time_s, dt_s, rate FRD)
     carried = None  # the tracker's attitude carried to the last IMU sample by the gyro
     tracker_r, tracker_time_s = None, -1.0
@@ -120,10 +125,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--tilt-noise-deg", type=float, default=0.0,
                    help="white roll and pitch error on each tracker attitude (1 sigma, seeded by --seed)")
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--estimator", type=Estimator, choices=[Estimator.PAPER, Estimator.BEST],
+                   help="whose localiser (default: the run's, from its report.json)")
     args = p.parse_args(argv)
+    estimator = args.estimator or Estimator(json.loads((args.run_dir / "report.json").read_text())["estimator"])
     for name in args.attitude:
-        e = replay(args.run_dir, AttitudeSource(name), math.radians(args.tilt_noise_deg), args.seed)
-        print(f"{args.run_dir.name} attitude {name} (tilt noise {args.tilt_noise_deg} deg): RMS x {e.rms_cm[0]:.2f} y {e.rms_cm[1]:.2f} z {e.rms_cm[2]:.2f} cm, "
+        e = replay(args.run_dir, AttitudeSource(name), math.radians(args.tilt_noise_deg), args.seed,
+                   localizer_params(estimator))
+        print(f"{args.run_dir.name} {estimator} localiser, attitude {name} (tilt noise {args.tilt_noise_deg} deg): RMS x {e.rms_cm[0]:.2f} y {e.rms_cm[1]:.2f} z {e.rms_cm[2]:.2f} cm, "
               f"mean {e.mean_cm[0]:+.2f} {e.mean_cm[1]:+.2f} {e.mean_cm[2]:+.2f} cm, scale "
               f"{e.scale_range[0]:.4f}..{e.scale_range[1]:.4f}", flush=True)
     return 0

@@ -121,8 +121,9 @@ class MissionComputer:
         self.localization = None
         if args.localization == Localization.VO:
             # imported only here: filterpy pulls in scipy.stats (0.9 s of start-up a gt run does not need)
+            from mission.localizer import localizer_params
             from mission.onboard_localization import OnboardLocalization
-            self.localization = OnboardLocalization()
+            self.localization = OnboardLocalization(localizer_params(args.estimator))
         key = read_key_file(args.signing_key) if args.signing_key else None
         self.link = (SerialVehicleLink(args.host, args.port, args.target_system, key) if args.serial
                      else VehicleLink(args.port, args.target_system, key, args.host))

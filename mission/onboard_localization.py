@@ -10,7 +10,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from dotpaint import frames
 from dotpaint.mavlink_udp import Payload, payload_encoder
-from mission.localizer import VioLocalizer
+from mission.localizer import LocalizerParams, VioLocalizer
 from mission.vehicle_state import VehicleState
 
 
@@ -18,8 +18,8 @@ _ODOMETRY = payload_encoder(mavlink.MAVLink_odometry_message)  # once a frame: s
 
 
 class OnboardLocalization:
-    def __init__(self):
-        self.localizer = VioLocalizer()
+    def __init__(self, params: LocalizerParams | None = None):
+        self.localizer = VioLocalizer(params)
         self._yaw_ned = 0.0  # the tracker's heading, passed on (the EKF estimates position only)
         self._last_vision_us = -1
         self._state_seen: np.ndarray | None = None  # the EKF state array the position below was made from

@@ -68,7 +68,9 @@ BEST_PAINTER = {"aim_pad": True, "hold_gain_per_s": 4.5, "abort_cross_track_m": 
 # in vo lags the truth by ~28 ms (gt: 4 ms) and errs by 1.4-1.7 cm (rough world, flat +10, seed 1), which takes
 # phase margin (the loop already rings at 6 /s: 11.8 cm) and turns a stiffer hold into noise.  Chosen on the four
 # random walls (results/random_walls/random-s7-*.toml, not the tables' walls), best+vo seed 1, mean RMSE (cm):
-# 2.5 /s 4.29, 3.0 /s 3.93, 3.5 /s 3.87, 4.5 /s 4.41 (3.0 and 3.5 within one seed's noise of each other).
+# 2.5 /s 4.29, 3.0 /s 3.93, 3.5 /s 3.87, 4.5 /s 4.41 (3.0 and 3.5 within one seed's noise of each other).  With
+# the localiser's tilt states (mission/localizer.py, walk 0.004), whose estimate errs less but jitters more, 4.5 /s
+# on the s7 walls 0 and 1: 5.30 and 4.83 against 3.96 and 3.84 at 3.5 /s: kept.
 BEST_VO_HOLD_GAIN_PER_S = 3.5
 
 

@@ -2,7 +2,8 @@
 
 Five short missions (a few dots each, seconds of wall time) that between them take the branches a result
 depends on: the project's estimator on ground truth and on the drifting tracker, the paper's method in still
-air, a battery swap between sorties, a segmented wall on the tracker.  Their ``dots.csv`` files, hashed, are
+air, the paper's method on the tracker across battery swaps (its localiser, its frame resets), a segmented wall on
+the tracker.  Their ``dots.csv`` files, hashed, are
 the code's *behaviour*: committed in ``results/golden.json``, checked by the test suite, stamped by a
 campaign on every run it makes (``tools.lab.campaign`` reuses a finished run when its stamp is the code's
 behaviour now and its inputs are the same).  A change that keeps the five files byte-identical leaves every
@@ -55,8 +56,8 @@ GOLDEN_RUNS = (
     GoldenRun("best-vo", THREE_DOTS, ("--gamma", "10", "--estimator", "best", "--localization", "vo", "--seed", "1")),
     GoldenRun("paper-ideal", THREE_DOTS, ("--gamma", "-10", "--estimator", "paper", "--localization", "gt",
                                           "--seed", "2", "--ideal")),
-    GoldenRun("sorties", THREE_DOTS, ("--estimator", "best", "--localization", "gt", "--seed", "3",
-                                      "--battery-capacity", "40", "--swap-time", "5")),
+    GoldenRun("paper-vo-sorties", THREE_DOTS, ("--estimator", "paper", "--localization", "vo", "--seed", "3",
+                                               "--battery-capacity", "40", "--swap-time", "5")),
     GoldenRun("segmented-vo", ACROSS_THREE_SEGMENTS, ("--scenario", "wall3-m10-0-p10", "--estimator", "best",
                                                       "--localization", "vo", "--seed", "1")),
 )
