@@ -56,7 +56,7 @@ class LocalizerParams:
 
 # ``best``'s.  The walk: the autopilot's 0.3-0.6 deg tilt error renewed by its filter's 0.3 /s gain every ~3 s is
 # sqrt(2 x 0.005..0.01^2 / 3.3) = 0.004-0.008 rad per sqrt(s); replayed offline on a random s7 wall (best+vo, seed 1,
-# ``python -m mission.localizer_replay``) the position error (x / y / z of R_rho) is 1.26 / 1.43 / 1.15 cm without
+# ``python -m mission.localizer_replay``) the position error (x / y / z of R_rho) is 1.25 / 1.43 / 1.15 cm without
 # the states and 0.60 / 0.55 / 0.62, 0.51 / 0.50 / 0.50 and 0.53 / 0.51 / 0.53 at 0.001, 0.002 and 0.004, the
 # estimate's step-to-step jitter growing with the walk (x: 1.09 mm a 20 ms step without, 1.28, 1.51, 1.89).  Flown on the four
 # random s7 walls (not the tables'), mean RMSE: 3.87 cm without, 3.82 / 3.80 / 3.81 at 0.001 / 0.002 / 0.004.

@@ -245,7 +245,7 @@ def propagate_reference(x, p, dt, accel, r, noise: ProcessNoise):
 
 
 def test_the_ekf_prediction_is_filterpy_s(rng):
-    noise = ProcessNoise(0.01, 4e-8, 1e-6)
+    noise = ProcessNoise(0.01, 4e-8, 1e-6, 0.0)
     for r in rotations(rng, CASES):
         x = np.concatenate([rng.normal(0, 2, 6), rng.normal(0, 0.1, 3), [1.0 + rng.normal(0, 0.01)]])
         root = rng.normal(size=(10, 10))
@@ -259,8 +259,41 @@ def test_the_ekf_prediction_is_filterpy_s(rng):
         assert np.array_equal(x, x_before) and np.array_equal(p, p_before)  # new arrays: the history keeps the old
 
 
+def propagate_with_tilt_reference(x, p, dt, accel, r, noise: ProcessNoise):
+    """The twelve states (``best``'s): a = (I + [d]x) R (f - b) + g with d = (dN, dE, 0); F its Jacobian (the
+    bias's to first order in d, -R), Q the ten states' and the tilt's random walk."""
+    u = r @ (accel - x[6:9])
+    a = u + np.cross([x[10], x[11], 0.0], u) + GRAVITY_NED_MPS2
+    x_new = x.copy()
+    x_new[0:3] += dt * x[3:6] + dt * dt / 2 * a
+    x_new[3:6] += dt * a
+    f = np.eye(12)
+    f[0:3, 3:6] = dt * np.eye(3)
+    f[0:3, 6:9], f[3:6, 6:9] = -dt * dt / 2 * r, -dt * r
+    cross_u = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+    f[0:3, 10:12], f[3:6, 10:12] = -dt * dt / 2 * cross_u[:, 0:2], -dt * cross_u[:, 0:2]  # d x u = -[u]x d
+    q = np.zeros((12, 12))
+    q[0:10, 0:10] = propagate_reference(x[0:10], np.zeros((10, 10)), dt, accel, r, noise)[1]
+    q[10, 10] = q[11, 11] = noise.tilt_walk_var_per_s * dt
+    return x_new, f @ p @ f.T + q
+
+
+def test_the_ekf_prediction_with_the_tilt_states_is_its_model(rng):
+    noise = ProcessNoise(0.01, 4e-8, 1e-6, 4e-6)
+    for r in rotations(rng, CASES):
+        x = np.concatenate([rng.normal(0, 2, 6), rng.normal(0, 0.1, 3), [1.0 + rng.normal(0, 0.01)],
+                            rng.normal(0, 0.02, 2)])
+        root = rng.normal(size=(12, 12))
+        p = root @ root.T
+        dt, accel = rng.uniform(0.002, 0.02), rng.normal([0, 0, -STANDARD_GRAVITY_MPS2], 2.0)
+        expected_x, expected_p = propagate_with_tilt_reference(x, p, dt, accel, r, noise)
+        got_x, got_p = _propagate(x, p, dt, accel, r, noise)
+        assert_allclose(got_x, expected_x, **TOLERANCE)
+        assert_allclose(got_p, expected_p, **TOLERANCE)
+
+
 def test_the_replay_is_one_prediction_after_another(rng):
-    noise = ProcessNoise(0.01, 4e-8, 0.0)
+    noise = ProcessNoise(0.01, 4e-8, 0.0, 0.0)
     n = 12
     x, p = np.concatenate([rng.normal(0, 1, 9), [1.0]]), np.eye(10) * 0.01
     dts, accels, rs = rng.uniform(0.004, 0.01, n), rng.normal(0, 3, (n, 3)), rotations(rng, n)
