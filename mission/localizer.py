@@ -107,11 +107,6 @@ class VioLocalizer:
     def scale(self) -> float:
         return float(self.ekf.x[9])
 
-    @property
-    def tilt_rad(self) -> np.ndarray:
-        """The autopilot's attitude's tilt error (about north, east); zeros without the tilt states."""
-        return self.ekf.x[10:12].copy() if self.params.dim_x > 10 else np.zeros(2)
-
     def position_sigma_m(self) -> float:
         return float(math.sqrt(np.trace(self.ekf.P[0:3, 0:3]) / 3.0))
 
@@ -177,7 +172,8 @@ _NOISE_TYPE = numba.typeof(ProcessNoise(0.0, 0.0, 0.0, 0.0))
     cache=True)
 def _propagate(x, p, dt, accel, r, noise):
     """One prediction step (new arrays): p += v dt + a dt^2/2, v += a dt with a = (I + [d]x) R (f - b) + g
-    (d = 0 without the tilt states, ``x`` of 10), the bias, scale and tilt kept; P = F P F^T + Q, Q of white
+    (d = 0 without the tilt states, ``x`` of 10), the bias, scale and tilt kept; P = F P F^T + Q (F's bias columns
+    -R: first order in d), Q of white
     acceleration noise and random-walk bias, scale and tilt (``noise``: the acceleration's variance per step, the
     walks' per second).  filterpy's predict with this F, B u and Q, compiled: the replay after each tracker pose
     re-predicts ~12 steps."""
