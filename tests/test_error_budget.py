@@ -54,7 +54,7 @@ def test_steering_errors_are_each_drawing_touch_against_its_aim_as_the_journal_h
     height, cm; at gamma 0 the wall's axis is x."""
     _run_folder(tmp_path, 0.0, ([0.01, 1.1, 1.0], [0.03, 1.12, 1.19], [0.48, 1.09, 1.24]), (1, 1, 1), (0, 0, 0))
     steering = error_budget.steering_errors_cm(tmp_path)
-    assert [tuple(round(v, 6) for v in s) for s in steering] == [(3.0, -1.0), (-2.0, 4.0)]
+    assert [(round(along, 6), round(height, 6)) for _, along, height in steering] == [(3.0, -1.0), (-2.0, 4.0)]
 
 
 def test_steering_is_taken_along_the_wall_as_it_lies_in_the_tracker_frame(tmp_path):
@@ -62,7 +62,7 @@ def test_steering_is_taken_along_the_wall_as_it_lies_in_the_tracker_frame(tmp_pa
     g = math.radians(30.0)
     _run_folder(tmp_path, 30.0, ([0.0, 1.1, 1.0], [0.02 * math.cos(g), 1.1 - 0.02 * math.sin(g), 1.2]), (1, 1),
                 (0, 0))
-    assert error_budget.steering_errors_cm(tmp_path)[0][0] == pytest.approx(2.0)
+    assert error_budget.steering_errors_cm(tmp_path)[0][1] == pytest.approx(2.0)
 
 
 def test_the_along_wall_spread_splits_into_steering_sortie_frames_and_the_rest_in_squares(tmp_path):

@@ -100,7 +100,7 @@ def run_errors(run_dir: Path) -> dict[str, float]:
     along = [100 * (float(r["hit_x_m"]) - float(r["ref_x_m"])) for r in dots]
     height = [100 * (float(r["hit_z_m"]) - float(r["ref_z_m"])) for r in dots]
     contacts = list(csv.DictReader(open(run_dir / "localizer.csv")))
-    steering = _steering(run_dir)
+    steering = steering_errors_cm(run_dir)
 
     def rms(key: str) -> float:
         return 100 * math.sqrt(statistics.fmean(float(r[key]) ** 2 for r in contacts))
@@ -112,14 +112,11 @@ def run_errors(run_dir: Path) -> dict[str, float]:
             "loc_height_cm": rms("err_vertical_m"), **_along_wall_parts_cm(rows, steering)}
 
 
-def steering_errors_cm(run_dir: Path) -> list[tuple[float, float]]:
+def steering_errors_cm(run_dir: Path) -> list[tuple[dict, float, float]]:
     """Where each drawing dot's touch was against where the painter aimed it, as the mission computer itself saw
     both (the journal: contact minus target, R_rho), along the wall (the true wall's axis in R_rho at the run's
-    gamma: the painter's frame is the tracker's) and in height, cm, in painting order."""
-    return [(along, height) for _, along, height in _steering(run_dir)]
-
-
-def _steering(run_dir: Path) -> list[tuple[dict, float, float]]:
+    gamma: the painter's frame is the tracker's) and in height, cm, in painting order: (journal line, along,
+    height)."""
     scenario = load_scenario(str(run_dir / "scenario.toml"))
     wall, gamma_rad = scenario.wall_geometry(), math.radians(scenario.placement.gamma_deg)
     lines = [json.loads(line) for line in open(run_dir / "journal.jsonl")]
@@ -134,7 +131,7 @@ def _steering(run_dir: Path) -> list[tuple[dict, float, float]]:
 
 def _along_wall_parts_cm(rows: dict[int, dict], steering: list[tuple[dict, float, float]]) -> dict[str, float]:
     """The along-wall error of a run's drawing dots (painted minus desired, cm; ``rows``: dots.csv by index) split
-    into the painter's steering (``steering``: :func:`_steering`) and the rest, the mission computer's error of where
+    into the painter's steering (``steering``: :func:`steering_errors_cm`) and the rest, the mission computer's error of where
     the pad was; the rest into its mean in each sortie about the run's mean (the sortie's frame: the crew's
     placement, the first contacts' registration) and its scatter within a sortie (the localiser).  ``mean`` is the
     run's mean along-wall error, which the RMSE counts and the spread does not.  By construction the spread of
